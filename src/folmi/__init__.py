@@ -1,0 +1,24 @@
+"""folmi: robust controllers for fractional-order interval systems, designed and certified."""
+
+from .io import InputError, load_controller, load_plant
+from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop, closed_loop_batch
+from .stability import Verification, matignon_margin, verify
+from .uncertainty import decompose
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Controller",
+    "InputError",
+    "IntervalMatrix",
+    "IntervalPlant",
+    "Verification",
+    "closed_loop",
+    "closed_loop_batch",
+    "decompose",
+    "load_controller",
+    "load_plant",
+    "matignon_margin",
+    "verify",
+    "__version__",
+]

@@ -1,0 +1,121 @@
+"""Options and printing shared by the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..io import InputError, load_controller, load_plant, write_json_atomic
+from ..models import Controller, IntervalPlant
+from ..stability import DEFAULT_SAMPLES, DEFAULT_VERTEX_LIMIT, Verification, check_solver
+
+
+def add_verify_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="OUT", help="write the machine-readable result to OUT")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random members (default 0)")
+    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
+                   help=f"random interior members checked (default {DEFAULT_SAMPLES})")
+    p.add_argument("--vertex-limit", type=int, default=DEFAULT_VERTEX_LIMIT,
+                   help=f"enumerate vertices up to this many (default {DEFAULT_VERTEX_LIMIT})")
+    p.add_argument("--solver", default="CLARABEL", help="CVXPY solver (default CLARABEL)")
+    p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+
+
+def check_verify_options(args: argparse.Namespace) -> None:
+    if args.samples < 0:
+        raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
+    if args.vertex_limit < 1:
+        raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
+    try:
+        args.solver = check_solver(args.solver)
+    except ValueError as exc:
+        raise InputError("--solver", "", str(exc)) from None
+    check_output(args.json, "--json")
+
+
+def check_output(path: str | None, option: str) -> None:
+    """Fail early (exit 2, nothing written) if an output file cannot be created."""
+    if path is None:
+        return
+    parent = Path(path).parent
+    if not parent.is_dir():
+        raise InputError(option, "", f"folder {str(parent)!r} does not exist")
+    if Path(path).is_dir():
+        raise InputError(option, "", f"{path!r} is a folder")
+
+
+def read_plant(path: str) -> IntervalPlant:
+    return load_plant(path)
+
+
+def read_controller(path: str, plant: IntervalPlant) -> Controller:
+    return load_controller(path, plant)
+
+
+def plant_json(plant: IntervalPlant) -> dict:
+    return {
+        "name": plant.name, "alpha": plant.alpha, "n": plant.n, "l": plant.l, "m": plant.m,
+        "uncertain_entries": plant.uncertain_entries,
+    }
+
+
+def result_json(plant: IntervalPlant, **parts) -> dict:
+    from .. import __version__
+
+    out = {"folmi_version": __version__, "plant": plant_json(plant)}
+    out.update({k: v for k, v in parts.items() if v is not None})
+    return out
+
+
+def write_json(path: str | None, obj: dict) -> None:
+    if path:
+        write_json_atomic(path, obj)
+
+
+def fmt(x: float | None, spec: str = ".4f") -> str:
+    return "n/a" if x is None else format(x, spec)
+
+
+def format_matrix(M: np.ndarray, spec: str = ".4g") -> str:
+    """A matrix in one line per row, e.g. '[-5.55]'; '-' for an empty matrix."""
+    M = np.atleast_2d(M)
+    if M.size == 0:
+        return "-"
+    rows = ["[" + "  ".join(format(float(x), spec) for x in row) + "]" for row in M]
+    return "; ".join(rows)
+
+
+def describe_plant(plant: IntervalPlant) -> str:
+    k = plant.uncertain_entries
+    return (f"plant: {plant.name}: n={plant.n}, l={plant.l}, m={plant.m}, alpha={plant.alpha:g}, "
+            f"{k} uncertain entries, 2^{k} = {2**k} vertices")
+
+
+def print_verification(v: Verification) -> None:
+    print(f"  {'':<14}{'margin (rad)':>14}{'members':>10}")
+    print(f"  {'nominal':<14}{fmt(v.nominal_margin):>14}{1:>10}")
+    if v.vertices_checked:
+        print(f"  {'worst vertex':<14}{fmt(v.worst_vertex_margin):>14}{v.vertices_checked:>10}")
+    else:
+        print(f"  {'worst vertex':<14}{'n/a':>14}{0:>10}  (2^k = {v.vertex_count} vertices: "
+              "too many to enumerate, see --vertex-limit)")
+    if v.samples_checked:
+        print(f"  {'worst sample':<14}{fmt(v.worst_sample_margin):>14}{v.samples_checked:>10}"
+              f"  (seed {v.seed})")
+    c = v.certificate
+    if c.kind == "none":
+        print(f"  certificate: none ({c.note})")
+    else:
+        print(f"  certificate: {c.kind}, {'holds' if c.holds else 'does not hold'}: "
+              f"max eig {fmt(c.max_eig, '.3e')}, min eig P {fmt(c.min_eig_P, '.3e')} "
+              f"(re-checked with numpy; {c.active_vertices} active vertices, "
+              f"{c.iterations} solves, {c.seconds:.2f} s)")
+    if v.counterexample:
+        ce = v.counterexample
+        eig = ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in ce["eigenvalues"])
+        print(f"  counterexample ({ce['member']}): margin {ce['margin']:.4f} rad, eigenvalues {eig}")
+        print(f"    A = {format_matrix(np.array(ce['A']))}")
+        print(f"    B = {format_matrix(np.array(ce['B']))}")
+    print(f"  verdict: {v.verdict.upper()}")

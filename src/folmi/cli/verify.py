@@ -1,0 +1,29 @@
+"""``folmi verify PLANT CONTROLLER``: robust stability of the interval closed loop."""
+
+from __future__ import annotations
+
+from ..stability import verify
+from .common import (add_verify_options, check_verify_options, describe_plant, format_matrix,
+                     print_verification, read_controller, read_plant, result_json, write_json)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("verify", help="robust stability verification of the closed loop")
+    p.add_argument("plant", help="plant file (.toml or .json)")
+    p.add_argument("controller", help="controller file (.toml or .json)")
+    add_verify_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    check_verify_options(args)
+    plant = read_plant(args.plant)
+    ctrl = read_controller(args.controller, plant)
+    v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
+               vertex_limit=args.vertex_limit, solver=args.solver)
+    print(f"folmi verify: {args.controller} on {args.plant}")
+    print("  " + describe_plant(plant))
+    print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
+    print_verification(v)
+    write_json(args.json, result_json(plant, controller=ctrl.to_dict(), verification=v.to_dict()))
+    return v.exit_code

@@ -1,0 +1,287 @@
+"""Interval matrices, interval fractional-order plants, controllers and the closed loop.
+
+Models know nothing about solvers.  Shapes follow python-control: ``A`` is n x n,
+``B`` is n x l, ``C`` is m x n; a controller has ``A_C`` (n_c x n_c), ``B_C`` (n_c x m),
+``C_C`` (l x n_c) and ``D_C`` (l x m).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["IntervalMatrix", "IntervalPlant", "Controller", "closed_loop", "closed_loop_batch"]
+
+
+def _as_matrix(value, name: str) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
+    return arr
+
+
+@dataclass(frozen=True)
+class IntervalMatrix:
+    """Element-wise interval matrix [lower, upper] (eq. 2-3)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lo = _as_matrix(self.lower, "lower")
+        hi = _as_matrix(self.upper, "upper")
+        if lo.shape != hi.shape:
+            raise ValueError(f"lower has shape {lo.shape} but upper has shape {hi.shape}")
+        bad = np.argwhere(lo > hi)
+        if bad.size:
+            i, j = bad[0]
+            raise ValueError(f"lower > upper at entry ({i + 1}, {j + 1})")
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+
+    @classmethod
+    def certain(cls, value) -> IntervalMatrix:
+        """A degenerate interval matrix with lower = upper = value."""
+        arr = _as_matrix(value, "matrix")
+        return cls(arr, arr.copy())
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.lower.shape  # type: ignore[return-value]
+
+    @property
+    def midpoint(self) -> np.ndarray:
+        """A0 = (lower + upper) / 2 (eq. 4)."""
+        return (self.lower + self.upper) / 2
+
+    @property
+    def radius(self) -> np.ndarray:
+        """ΔA = (upper - lower) / 2 (eq. 4)."""
+        return (self.upper - self.lower) / 2
+
+    @property
+    def uncertain_indices(self) -> np.ndarray:
+        """Row-major (i, j) pairs of the entries with a positive radius, shape (k, 2)."""
+        return np.argwhere(self.radius > 0)
+
+    @property
+    def is_certain(self) -> bool:
+        return not np.any(self.radius > 0)
+
+    def contains(self, X, tol: float = 1e-12) -> bool:
+        """True if every entry of X lies in its interval (up to tol)."""
+        X = np.asarray(X, dtype=float)
+        return bool(
+            X.shape == self.shape
+            and np.all(X >= self.lower - tol)
+            and np.all(X <= self.upper + tol)
+        )
+
+    def from_signs(self, delta: np.ndarray) -> np.ndarray:
+        """Members A0 + Σ δ_ij γ_ij e_i e_jᵀ for δ of shape (K, k) in [-1, 1]: (K, r, c)."""
+        delta = np.atleast_2d(np.asarray(delta, dtype=float))
+        out = np.repeat(self.midpoint[None], delta.shape[0], axis=0)
+        idx = self.uncertain_indices
+        if idx.size:
+            rad = self.radius[idx[:, 0], idx[:, 1]]
+            out[:, idx[:, 0], idx[:, 1]] += delta * rad
+        return out
+
+    def vertices(self) -> np.ndarray:
+        """All 2^k vertices (corners of the uncertain entries), shape (2^k, r, c)."""
+        return self.from_signs(sign_patterns(len(self.uncertain_indices)))
+
+    def sample(self, count: int, seed: int | np.random.Generator | None = 0) -> np.ndarray:
+        """``count`` members drawn uniformly from the box, shape (count, r, c)."""
+        rng = np.random.default_rng(seed)
+        return rng.uniform(self.lower, self.upper, size=(count, *self.shape))
+
+
+def sign_patterns(k: int) -> np.ndarray:
+    """All 2^k vectors in {-1, +1}^k, shape (2^k, k); row i has bit j of i as entry j."""
+    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
+    return (2.0 * bits - 1.0).reshape(2**k, k)
+
+
+@dataclass(frozen=True)
+class IntervalPlant:
+    """D^α x = A x + B u, y = C x with A in [A_lower, A_upper], B in [B_lower, B_upper]."""
+
+    alpha: float
+    A: IntervalMatrix
+    B: IntervalMatrix
+    C: np.ndarray
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        alpha = float(self.alpha)
+        if not np.isfinite(alpha) or not 0 < alpha < 2:
+            raise ValueError(f"alpha must satisfy 0 < alpha < 2, got {self.alpha}")
+        object.__setattr__(self, "alpha", alpha)
+        C = _as_matrix(self.C, "C")
+        n = self.A.shape[0]
+        if self.A.shape != (n, n):
+            raise ValueError(f"A must be square, got shape {self.A.shape}")
+        if self.B.shape[0] != n:
+            raise ValueError(f"B must have {n} rows (as A), got shape {self.B.shape}")
+        if C.shape[1] != n:
+            raise ValueError(f"C must have {n} columns (as A), got shape {C.shape}")
+        C.setflags(write=False)
+        object.__setattr__(self, "C", C)
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def l(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def m(self) -> int:
+        return self.C.shape[0]
+
+    @property
+    def uncertain_entries(self) -> int:
+        """k: the number of entries of A and B with a positive radius."""
+        return len(self.A.uncertain_indices) + len(self.B.uncertain_indices)
+
+    @property
+    def is_certain(self) -> bool:
+        return self.uncertain_entries == 0
+
+    @property
+    def vertex_count(self) -> int:
+        return 2**self.uncertain_entries
+
+    def nominal(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A0, B0), the midpoints (eq. 4-5)."""
+        return self.A.midpoint, self.B.midpoint
+
+    def members_from_signs(self, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Members for normalised perturbations δ (K, k), first k_A for A, rest for B."""
+        delta = np.atleast_2d(np.asarray(delta, dtype=float))
+        kA = len(self.A.uncertain_indices)
+        return self.A.from_signs(delta[:, :kA]), self.B.from_signs(delta[:, kA:])
+
+    def vertex(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Vertex number ``index`` in the order of :meth:`vertices` (bit j = sign of δ_j)."""
+        k = self.uncertain_entries
+        if not 0 <= index < 2**k:
+            raise IndexError(f"vertex index must be in [0, {2**k - 1}], got {index}")
+        signs = 2.0 * ((index >> np.arange(k)) & 1) - 1.0
+        As, Bs = self.members_from_signs(signs[None, :])
+        return As[0], Bs[0]
+
+    def vertices(self) -> tuple[np.ndarray, np.ndarray]:
+        """All 2^k joint vertices of (A, B): arrays (2^k, n, n) and (2^k, n, l)."""
+        return self.members_from_signs(sign_patterns(self.uncertain_entries))
+
+    def sample(
+        self, count: int, seed: int | np.random.Generator | None = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``count`` members drawn uniformly from the box: (count, n, n), (count, n, l)."""
+        rng = np.random.default_rng(seed)
+        return self.A.sample(count, rng), self.B.sample(count, rng)
+
+    def contains(self, A, B, tol: float = 1e-12) -> bool:
+        return self.A.contains(A, tol) and self.B.contains(B, tol)
+
+
+@dataclass(frozen=True)
+class Controller:
+    """D^α x_C = A_C x_C + B_C y, u = C_C x_C + D_C y (eq. 18); order 0 is static D_C."""
+
+    A_C: np.ndarray
+    B_C: np.ndarray
+    C_C: np.ndarray
+    D_C: np.ndarray
+    meta: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        D = _as_matrix(self.D_C, "D_C")
+        l, m = D.shape
+        if self.A_C is None or np.size(self.A_C) == 0:  # order 0: static output feedback
+            A = np.zeros((0, 0))
+            B = np.zeros((0, m))
+            C = np.zeros((l, 0))
+        else:
+            A = _as_matrix(self.A_C, "A_C")
+            B = _as_matrix(self.B_C, "B_C")
+            C = _as_matrix(self.C_C, "C_C")
+            nc = A.shape[0]
+            if A.shape != (nc, nc):
+                raise ValueError(f"A_C must be square, got shape {A.shape}")
+            if B.shape != (nc, m):
+                raise ValueError(f"B_C must be {nc} x {m} (order x outputs), got {B.shape}")
+            if C.shape != (l, nc):
+                raise ValueError(f"C_C must be {l} x {nc} (inputs x order), got {C.shape}")
+        for name, arr in (("A_C", A), ("B_C", B), ("C_C", C), ("D_C", D)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @classmethod
+    def static(cls, D_C) -> Controller:
+        """Static output feedback u = D_C y (n_c = 0)."""
+        D = _as_matrix(D_C, "D_C")
+        return cls(np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0)), D)
+
+    @property
+    def order(self) -> int:
+        return self.A_C.shape[0]
+
+    @property
+    def inputs(self) -> int:
+        """m: the number of plant outputs the controller reads."""
+        return self.D_C.shape[1]
+
+    @property
+    def outputs(self) -> int:
+        """l: the number of plant inputs the controller drives."""
+        return self.D_C.shape[0]
+
+    def check_fits(self, plant: IntervalPlant) -> None:
+        """Raise ValueError if the controller's sizes do not fit the plant."""
+        if self.D_C.shape != (plant.l, plant.m):
+            raise ValueError(
+                f"D_C is {self.D_C.shape[0]} x {self.D_C.shape[1]} but the plant needs "
+                f"{plant.l} x {plant.m} (inputs x outputs)"
+            )
+
+    def to_dict(self) -> dict:
+        d: dict = {"order": self.order}
+        if self.order:
+            d.update(A_C=self.A_C.tolist(), B_C=self.B_C.tolist(), C_C=self.C_C.tolist())
+        d["D_C"] = self.D_C.tolist()
+        return d
+
+
+def closed_loop(A, B, C, controller: Controller) -> np.ndarray:
+    """A_cl = [[A + B D_C C, B C_C], [B_C C, A_C]] (eq. 20), shape (N, N)."""
+    return closed_loop_batch(np.asarray(A)[None], np.asarray(B)[None], C, controller)[0]
+
+
+def closed_loop_batch(As: np.ndarray, Bs: np.ndarray, C, controller: Controller) -> np.ndarray:
+    """eq. (20) for stacks As (K, n, n), Bs (K, n, l): returns (K, N, N)."""
+    C = np.asarray(C, dtype=float)
+    K, n, _ = As.shape
+    nc = controller.order
+    out = np.empty((K, n + nc, n + nc))
+    out[:, :n, :n] = As + Bs @ (controller.D_C @ C)
+    if nc:
+        out[:, :n, n:] = Bs @ controller.C_C
+        out[:, n:, :n] = controller.B_C @ C
+        out[:, n:, n:] = controller.A_C
+    return out
+
+
+def iter_chunks(total: int, size: int) -> Iterator[slice]:
+    """Slices covering range(total) in pieces of at most ``size``."""
+    for start in range(0, total, size):
+        yield slice(start, min(start + size, total))
