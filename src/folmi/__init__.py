@@ -3,12 +3,14 @@
 from .io import InputError, load_controller, load_plant
 from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop, closed_loop_batch
 from .stability import Verification, matignon_margin, verify
+from .synthesis import DesignResult, design
 from .uncertainty import decompose
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Controller",
+    "DesignResult",
     "InputError",
     "IntervalMatrix",
     "IntervalPlant",
@@ -16,6 +18,7 @@ __all__ = [
     "closed_loop",
     "closed_loop_batch",
     "decompose",
+    "design",
     "load_controller",
     "load_plant",
     "matignon_margin",

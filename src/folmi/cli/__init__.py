@@ -9,7 +9,7 @@ import sys
 from ..io import InputError
 
 # one module per subcommand, each with register(subparsers) and run(args) -> exit code
-COMMANDS = ["analyze", "verify"]
+COMMANDS = ["analyze", "design", "verify"]
 
 
 class _Parser(argparse.ArgumentParser):

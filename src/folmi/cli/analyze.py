@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 from ..stability import verify
-from .common import (add_verify_options, check_verify_options, describe_plant,
-                     print_verification, read_plant, result_json, write_json)
+from .common import (
+    add_verify_options,
+    check_verify_options,
+    describe_plant,
+    print_verification,
+    read_plant,
+    result_json,
+    write_json,
+)
 
 
 def register(sub) -> None:

@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 from ..stability import verify
-from .common import (add_verify_options, check_verify_options, describe_plant, format_matrix,
-                     print_verification, read_controller, read_plant, result_json, write_json)
+from .common import (
+    add_verify_options,
+    check_verify_options,
+    describe_plant,
+    format_matrix,
+    print_verification,
+    read_controller,
+    read_plant,
+    result_json,
+    write_json,
+)
 
 
 def register(sub) -> None:
