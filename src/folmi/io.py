@@ -94,7 +94,8 @@ def _matrix(value: Any, src: str, key: str, allow_empty: bool = False) -> np.nda
 def _unknown(data: dict, allowed: set, src: str, prefix: str = "") -> None:
     extra = sorted(set(data) - allowed)
     if extra:
-        raise InputError(src, prefix + extra[0], f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        allowed_list = ", ".join(sorted(allowed))
+        raise InputError(src, prefix + extra[0], f"unknown key (allowed: {allowed_list})")
 
 
 def _interval(value: Any, src: str, key: str) -> IntervalMatrix:

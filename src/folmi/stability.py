@@ -239,7 +239,8 @@ def vertex_certificate(
     active = list(order[:initial])
     X, status, mx, mp = None, "not run", np.inf, -np.inf
     it = 0
-    for it in range(1, max_iter + 1):
+    while it < max_iter:
+        it += 1
         X, status = _common_lyapunov(As[active], alpha, solver)
         mx, mp, per = _recheck(As, X, alpha)
         if mx < -CERT_TOL and mp > CERT_TOL:

@@ -77,7 +77,7 @@ def decompose(plant: IntervalPlant) -> Decomposition:
 def closed_loop_factors(
     plant: IntervalPlant, controller: Controller
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A_cl = A_cl0 + M_cl F R_cl with F = diag(δ_A, δ_B), |δ| <= 1 (eq. 25 with a fixed controller).
+    """A_cl = A_cl0 + M_cl F R_cl, F = diag(δ_A, δ_B), |δ| <= 1 (eq. 25, controller fixed).
 
     Returns A_cl0 (N, N), M_cl = [[M_A, M_B], [0, 0]] (N, q) and
     R_cl = [[R_A, 0], [R_B D_C C, R_B C_C]] (q, N).

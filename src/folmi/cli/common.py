@@ -115,7 +115,8 @@ def print_verification(v: Verification) -> None:
     if v.counterexample:
         ce = v.counterexample
         eig = ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in ce["eigenvalues"])
-        print(f"  counterexample ({ce['member']}): margin {ce['margin']:.4f} rad, eigenvalues {eig}")
+        print(f"  counterexample ({ce['member']}): margin {ce['margin']:.4f} rad, "
+              f"eigenvalues {eig}")
         print(f"    A = {format_matrix(np.array(ce['A']))}")
         print(f"    B = {format_matrix(np.array(ce['B']))}")
     print(f"  verdict: {v.verdict.upper()}")
