@@ -313,3 +313,24 @@ def test_cli_design_orders_table(tmp_path, capsys):
     assert [x["design"]["order"] for x in d["designs"]] == [0, 1]
     assert code == 1  # both violated (measured)
     assert (tmp_path / "k-nc0.toml").exists() and (tmp_path / "k-nc1.toml").exists()
+
+
+@pytest.mark.parametrize("alpha", [0.6, 1.3])
+def test_compressed_R_has_the_same_gram_matrix(alpha):
+    rng = np.random.default_rng(11)
+    lmi = PaperLMI(random_plant(rng, n=3, l=2, m=1, alpha=alpha), 2)
+    _set_random_values(lmi, rng)
+    R, Rc = lmi.R.value, lmi.R_compressed.value
+    assert Rc.shape[0] <= 3 + 2 < R.shape[0]
+    np.testing.assert_allclose(R.T @ R, Rc.T @ Rc, atol=1e-10)
+
+
+@pytest.mark.parametrize("ex", [1, 2])
+@pytest.mark.parametrize("order", [0, 2])
+def test_compressed_and_published_forms_agree(ex, order):
+    plant = example(ex)
+    full = design_paper(plant, order, compressed=False)
+    small = design_paper(plant, order, compressed=True)
+    assert full.status == small.status == "feasible"
+    # the reported residual is always that of the published matrix (22) / (32)
+    assert small.lmi_residual < 0 and small.extra["solved_size"] < small.extra["lmi_size"]

@@ -69,6 +69,19 @@ def _read_mapping(path: str | os.PathLike) -> dict:
     return data
 
 
+def _finite(x: int | float) -> bool:
+    """math.isfinite, but False (not OverflowError) for a JSON integer beyond float range."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def _short(x: Any) -> str:
+    text = repr(x)
+    return text if len(text) <= 24 else text[:20] + "..."
+
+
 def _matrix(value: Any, src: str, key: str, allow_empty: bool = False) -> np.ndarray:
     """A finite real 2-D matrix given as a list of rows."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -82,12 +95,14 @@ def _matrix(value: Any, src: str, key: str, allow_empty: bool = False) -> np.nda
     widths = {len(r) for r in value}
     if len(widths) != 1:
         raise InputError(src, key, f"rows have different lengths {sorted(widths)}")
+    if widths == {0} and not allow_empty:
+        raise InputError(src, key, "matrix has no columns")
     for r in value:
         for x in r:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 raise InputError(src, key, f"non-numeric entry {x!r}")
-            if not math.isfinite(x):
-                raise InputError(src, key, f"non-finite entry {x!r} (NaN or Inf)")
+            if not _finite(x):
+                raise InputError(src, key, f"non-finite entry {_short(x)} (NaN, Inf or too large)")
     return np.array(value, dtype=float).reshape(len(value), widths.pop())
 
 
@@ -127,8 +142,8 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
     alpha = data["alpha"]
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)):
         raise InputError(src, "alpha", f"expected a number, got {alpha!r}")
-    if not math.isfinite(alpha) or not 0 < alpha < 2:
-        raise InputError(src, "alpha", f"must satisfy 0 < alpha < 2, got {alpha}")
+    if not _finite(alpha) or not 0 < alpha < 2:
+        raise InputError(src, "alpha", f"must satisfy 0 < alpha < 2, got {_short(alpha)}")
     name = data.get("name", "")
     if not isinstance(name, str):
         raise InputError(src, "name", "expected a string")
@@ -162,7 +177,7 @@ def controller_from_dict(
     D = _matrix(data["D_C"], src, "D_C")
     order = data.get("order")
     if order is None:
-        order = len(data["A_C"]) if "A_C" in data else 0
+        order = len(_matrix(data["A_C"], src, "A_C", allow_empty=True)) if "A_C" in data else 0
     if isinstance(order, bool) or not isinstance(order, int) or order < 0:
         raise InputError(src, "order", f"must be an integer >= 0, got {order!r}")
     l, m = D.shape

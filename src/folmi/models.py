@@ -255,11 +255,9 @@ class Controller:
             )
 
     def to_dict(self) -> dict:
-        d: dict = {"order": self.order}
-        if self.order:
-            d.update(A_C=self.A_C.tolist(), B_C=self.B_C.tolist(), C_C=self.C_C.tolist())
-        d["D_C"] = self.D_C.tolist()
-        return d
+        """All four matrices, as interface.md's JSON shows (empty lists of rows for order 0)."""
+        return {"order": self.order, "A_C": self.A_C.tolist(), "B_C": self.B_C.tolist(),
+                "C_C": self.C_C.tolist(), "D_C": self.D_C.tolist()}
 
 
 def closed_loop(A, B, C, controller: Controller) -> np.ndarray:

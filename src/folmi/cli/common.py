@@ -26,6 +26,8 @@ def add_verify_options(p: argparse.ArgumentParser) -> None:
 def check_verify_options(args: argparse.Namespace) -> None:
     if args.samples < 0:
         raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
+    if args.seed < 0:
+        raise InputError("--seed", "", f"must be >= 0, got {args.seed}")
     if args.vertex_limit < 1:
         raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
     try:

@@ -12,6 +12,13 @@ Theorem 2 (eq. 32-33): the 2N + 2q sector form.  Corollary 1: Σ ≺ 0 alone (q 
 Recovery (eq. 24, 34): A_C = T1 Q_C⁻¹, C_C = T3 Q_C⁻¹, B_C = T2 Q_S⁻¹ C⁺, D_C = T4 Q_S⁻¹ C⁺.
 
 Strictness: LMI ≼ −margin·I with the normalisation P ≽ I (real form), both reported.
+
+Size: R has q = (uncertain entries) rows, so (22) has size N + q and (32) 2N + 2q.  Since
+Rᵀ R = R̃ᵀ R̃ with R̃ = [[D_A^½ Q_S, 0], [D_B^½ T4, D_B^½ T3]], D_A = R_Aᵀ R_A and
+D_B = R_Bᵀ R_B diagonal (column sums of ΔA, ΔB), the Schur complement shows that the LMI
+with R̃ in place of R (size N + n + l) has exactly the same feasible set.  By default
+folmi solves this compressed form and reports the largest eigenvalue of the published
+matrix (22) / (32), evaluated with numpy at the returned point.
 With ``exact=True`` the constraints C Q_S = N C, T4 = Y C, T2 = Z C make the recovery
 D_C = Y N⁻¹, B_C = Z N⁻¹ exact (errata remedy 1).
 """
@@ -69,6 +76,7 @@ class PaperLMI:
 
     def __init__(self, plant: IntervalPlant, order: int, exact: bool = False):
         self.plant, self.order, self.alpha, self.exact = plant, order, plant.alpha, exact
+        self.compressed = False
         n, l, m, nc = plant.n, plant.l, plant.m, order
         d = decompose(plant)
         self.decomposition = d
@@ -97,7 +105,9 @@ class PaperLMI:
         self.W0 = self._W0()
         self.M = self._M()
         self.R = self._R() if self.q else None
-        self.lmi = self._lmi()
+        self.lmi = self._lmi(self.R, self.q)
+        self.R_compressed, qc = self._R_compressed() if self.q else (None, 0)
+        self.lmi_compressed = self._lmi(self.R_compressed, qc)
 
     # eq. (23) / (33): W0, M, R
     def _W0(self):
@@ -125,14 +135,30 @@ class PaperLMI:
             rows.append([RB, d.R_B @ self.T3] if nc else [RB])
         return cp.bmat(rows)
 
-    def _lmi(self):
-        W, N, q = self.W0, self.plant.n + self.order, self.q
+    def _R_compressed(self):
+        """R̃ with R̃ᵀ R̃ = Rᵀ R: rows D_A^½ Q_S and D_B^½ [T4, T3], zero rows dropped."""
+        d, nc = self.decomposition, self.order
+        rows = []
+        ra = np.sqrt(np.sum(d.R_A**2, axis=0))  # D_A^½ (diagonal)
+        ia = np.flatnonzero(ra)
+        if ia.size:
+            RA = np.diag(ra)[ia] @ self.S.Q
+            rows.append([RA, np.zeros((ia.size, nc))] if nc else [RA])
+        rb = np.sqrt(np.sum(d.R_B**2, axis=0))
+        ib = np.flatnonzero(rb)
+        if ib.size:
+            Db = np.diag(rb)[ib]
+            rows.append([Db @ self.T4, Db @ self.T3] if nc else [Db @ self.T4])
+        return cp.bmat(rows), ia.size + ib.size
+
+    def _lmi(self, R, q):
+        W, N = self.W0, self.plant.n + self.order
         symW = W + W.T
         if self.alpha < 1:  # eq. (22)
             if not q:
                 return symW  # Corollary 1
-            return cp.bmat([[symW + self.eta * (self.M @ self.M.T), self.R.T],
-                            [self.R, -self.eta * np.eye(q)]])
+            return cp.bmat([[symW + self.eta * (self.M @ self.M.T), R.T],
+                            [R, -self.eta * np.eye(q)]])
         theta = sector_angle(self.alpha)  # eq. (32)
         s, c = np.sin(theta), np.cos(theta)
         skew = W - W.T
@@ -143,10 +169,10 @@ class PaperLMI:
         ZNq = np.zeros((N, q))
         Zqq = np.zeros((q, q))
         return cp.bmat([
-            [D, c * skew, self.R.T, ZNq],
-            [-c * skew, D, ZNq, self.R.T],
-            [self.R, Zq, -self.eta * np.eye(q), Zqq],
-            [Zq, self.R, Zqq, -self.eta * np.eye(q)],
+            [D, c * skew, R.T, ZNq],
+            [-c * skew, D, ZNq, R.T],
+            [R, Zq, -self.eta * np.eye(q), Zqq],
+            [Zq, R, Zqq, -self.eta * np.eye(q)],
         ])
 
     def positivity(self) -> list:
@@ -240,6 +266,7 @@ def design_paper(
     margin: float = 1e-3,
     exact: bool = False,
     objective: str = "feasibility",
+    compressed: bool = True,
 ) -> DesignResult:
     """Solve the paper's LMI (Theorem 1, Theorem 2 or Corollary 1) and recover the controller.
 
@@ -251,9 +278,10 @@ def design_paper(
     order = validate_order(order)
     solver = check_solver(solver)
     lmi = PaperLMI(plant, order, exact=exact)
-    size = lmi.lmi.shape[0]
+    solved = lmi.lmi_compressed if compressed else lmi.lmi
+    size = solved.shape[0]
     cons = list(lmi.constraints)
-    cons.append(_sym(lmi.lmi) << -margin * np.eye(size))
+    cons.append(_sym(solved) << -margin * np.eye(size))
     for p in lmi.positivity():
         cons.append(_sym(p) >> np.eye(p.shape[0]))  # normalisation P ≽ I
     if lmi.eta is not None:
@@ -273,7 +301,8 @@ def design_paper(
         objective=objective, problem=problem,
         warnings=output_matrix_warnings(plant.C, exact),
     )
-    result.extra["lmi_size"] = size
+    result.extra.update(lmi_size=lmi.lmi.shape[0], solved_size=size,
+                        form="compressed (same feasible set)" if compressed else "published")
     have_values = lmi.S.X.value is not None and not status.startswith("solver_error")
     if have_values:
         try:
