@@ -23,7 +23,7 @@ def random_plant(n: int, l: int, alpha: float, seed: int) -> IntervalPlant:
     rng = np.random.default_rng(seed)
     A0 = rng.normal(size=(n, n)) / np.sqrt(n) - 0.7 * np.eye(n)  # a few unstable modes
     B0 = rng.normal(size=(n, l))
-    scale = min(1.0, 5 / n)  # radii shrink with n so that the norm bound stays feasible
+    scale = min(1.0, 2 / n)  # radii shrink with n so that the norm bound stays feasible
     rA = scale * rng.uniform(0.001, 0.01, size=(n, n))
     rB = scale * rng.uniform(0.001, 0.01, size=(n, l))
     return IntervalPlant(alpha, IntervalMatrix(A0 - rA, A0 + rA), IntervalMatrix(B0 - rB, B0 + rB),

@@ -85,6 +85,22 @@ def print_result(r: DesignResult) -> None:
         print("  verdict: no controller (exit 4)")
 
 
+def print_table(results: list[DesignResult]) -> None:
+    """The paper's Table 1 / 2 layout, with the LMI status and the verdict."""
+    head = ["n_c", "A_C", "B_C", "C_C", "D_C", "LMI", "verdict", "worst margin"]
+    rows = []
+    for r in results:
+        c, v = r.controller, r.verification
+        mats = [format_matrix(m, ".3g") for m in (c.A_C, c.B_C, c.C_C, c.D_C)] if c else \
+            ["-"] * 4
+        rows.append([str(r.order), *mats, r.status, v.verdict if v else "-",
+                     fmt(v.worst_margin) if v else "-"])
+    widths = [max(len(x) for x in col) + 2 for col in zip(head, *rows, strict=True)]
+    print()
+    for row in [head, *rows]:
+        print("  " + "".join(x.ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+
+
 def run(args) -> int:
     check_verify_options(args)
     several = args.orders is not None
@@ -125,6 +141,7 @@ def run(args) -> int:
                                                        f"--method {r.method}, n_c = {r.order}, "
                                                        f"verdict {r.verdict}"))
     if several:
+        print_table(results)
         write_json(args.json, result_json(plant, designs=[r.to_dict() for r in results]))
         codes = [r.exit_code for r in results]
         return next((c for c in codes if c != 0), 0)
