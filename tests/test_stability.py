@@ -310,3 +310,13 @@ def test_certain_plant(alpha):
     assert w.verdict == "violated"
     check_counterexample(plant, Controller.static([[3.0]]), w)
     np.testing.assert_array_equal(w.counterexample["A"], A)
+
+
+@pytest.mark.parametrize("scale", [1e-8, 1.0, 1e4])
+@pytest.mark.parametrize("alpha", [0.6, 1.4])
+def test_certificate_tolerance_is_scale_invariant(scale, alpha):
+    # stability does not depend on the scale of A; neither may the certificate's verdict
+    A = scale * np.array([[-2.0, 1.0], [-1.0, -2.0]])
+    assert matignon_margin(A, alpha) > 0
+    assert lyapunov_test(A, alpha).holds
+    assert not lyapunov_test(-A, alpha).holds

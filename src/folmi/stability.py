@@ -39,7 +39,7 @@ __all__ = [
 
 DEFAULT_VERTEX_LIMIT = 2**16  # vertices enumerated (eigenvalues and vertex-LMI) up to 65,536
 DEFAULT_SAMPLES = 10_000
-CERT_TOL = 1e-7  # a certificate holds if its re-checked max eigenvalue is below −CERT_TOL
+CERT_TOL = 1e-9  # relative: max eig < −CERT_TOL·‖A‖‖Q‖ and min eig X > CERT_TOL·‖X‖
 
 
 def check_solver(solver: str) -> str:
@@ -198,13 +198,20 @@ def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
     return X, status
 
 
-def _recheck(As: np.ndarray, X: np.ndarray | None, alpha: float) -> tuple[float, float, np.ndarray]:
-    """(max eigenvalue over all A, min eigenvalue of X, per-matrix max eigenvalues)."""
+def tolerances(As: np.ndarray, X: np.ndarray, alpha: float) -> tuple[float, float]:
+    """Scale-aware thresholds (for the inequality, for X ≻ 0), far above rounding error."""
+    scale_L = float(np.abs(As).sum(axis=(-2, -1)).max()) * float(np.abs(q_matrix(X, alpha)).sum())
+    scale_P = float(np.abs(X).sum())
+    return CERT_TOL * max(scale_L, 1e-300), CERT_TOL * max(scale_P, 1e-300)
+
+
+def _recheck(As: np.ndarray, X: np.ndarray | None, alpha: float):
+    """(max eig over all A, min eig of X, per-matrix max eigs, (tol_L, tol_P)), with numpy."""
     if X is None or not np.all(np.isfinite(X)):
-        return np.inf, -np.inf, np.full(As.shape[0], np.inf)
+        return np.inf, -np.inf, np.full(As.shape[0], np.inf), (0.0, 0.0)
     per = max_eigs(lmi_matrices(As, X, alpha))
     min_p = float(np.linalg.eigvalsh(positivity_matrix(X))[0])
-    return float(per.max()), min_p, per
+    return float(per.max()), min_p, per, tolerances(As, X, alpha)
 
 
 def lyapunov_test(A, alpha: float, solver: str = "CLARABEL") -> Certificate:
@@ -212,8 +219,8 @@ def lyapunov_test(A, alpha: float, solver: str = "CLARABEL") -> Certificate:
     t0 = time.perf_counter()
     As = np.asarray(A, dtype=float)[None]
     X, status = _common_lyapunov(As, alpha, check_solver(solver))
-    mx, mp, _ = _recheck(As, X, alpha)
-    holds = bool(mx < -CERT_TOL and mp > CERT_TOL)
+    mx, mp, _, (tl, tp) = _recheck(As, X, alpha)
+    holds = bool(mx < -tl and mp > tp)
     return Certificate("lyapunov-lmi", holds, mx, mp, X, solver, status, 1, 1,
                        time.perf_counter() - t0)
 
@@ -242,17 +249,17 @@ def vertex_certificate(
     while it < max_iter:
         it += 1
         X, status = _common_lyapunov(As[active], alpha, solver)
-        mx, mp, per = _recheck(As, X, alpha)
-        if mx < -CERT_TOL and mp > CERT_TOL:
+        mx, mp, per, (tl, tp) = _recheck(As, X, alpha)
+        if mx < -tl and mp > tp:
             break
         sub_mx = per[active].max() if X is not None else np.inf
-        if not sub_mx < -CERT_TOL or not mp > CERT_TOL:
+        if not sub_mx < -tl or not mp > tp:
             break  # no strictly feasible X even on the active subset
-        worst = [i for i in np.argsort(per)[::-1] if per[i] >= -CERT_TOL and i not in active]
+        worst = [i for i in np.argsort(per)[::-1] if per[i] >= -tl and i not in active]
         if not worst:
             break
         active.extend(worst[:add])
-    holds = bool(mx < -CERT_TOL and mp > CERT_TOL)
+    holds = bool(mx < -tl and mp > tp)
     note = "" if holds else "no common Lyapunov matrix found on the vertices"
     return Certificate("vertex-lmi", holds, mx, mp, X, solver, status, it, len(active),
                        time.perf_counter() - t0, note)
@@ -312,7 +319,9 @@ def norm_bound_certificate(A0, M, R, alpha: float, solver: str = "CLARABEL") -> 
         big_np = norm_bound_matrix(A0, M, R, X, np.asarray(lam.value), alpha)
         mx = float(np.linalg.eigvalsh(_sym(big_np))[-1])
         mp = float(np.linalg.eigvalsh(positivity_matrix(X))[0])
-    holds = bool(mx < -CERT_TOL and mp > CERT_TOL)
+        tl = CERT_TOL * float(np.abs(big_np).sum())
+        tp = CERT_TOL * float(np.abs(X).sum())
+    holds = bool(mx < -tl and mp > tp) if X is not None and lam.value is not None else False
     return Certificate("norm-bound-lmi", holds, mx, mp, X, solver, status, 1, 0,
                        time.perf_counter() - t0,
                        "" if holds else "norm-bound LMI has no strictly feasible point")
