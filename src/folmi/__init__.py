@@ -2,6 +2,7 @@
 
 from .io import InputError, load_controller, load_plant
 from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop, closed_loop_batch
+from .simulation import SimulationResult, simulate, simulate_closed_loop
 from .stability import Verification, matignon_margin, verify
 from .synthesis import DesignResult, design
 from .uncertainty import decompose
@@ -12,6 +13,7 @@ __all__ = [
     "Controller",
     "DesignResult",
     "InputError",
+    "SimulationResult",
     "IntervalMatrix",
     "IntervalPlant",
     "Verification",
@@ -22,6 +24,8 @@ __all__ = [
     "load_controller",
     "load_plant",
     "matignon_margin",
+    "simulate",
+    "simulate_closed_loop",
     "verify",
     "__version__",
 ]

@@ -9,7 +9,7 @@ import sys
 from ..io import InputError
 
 # one module per subcommand, each with register(subparsers) and run(args) -> exit code
-COMMANDS = ["analyze", "design", "verify"]
+COMMANDS = ["analyze", "design", "simulate", "verify"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,180 @@
+"""Speed and accuracy of folmi's time simulation on the paper's closed loops (issue 5).
+
+Problems (x0 = [1, -1, 0.5], u = 0, t in [0, 10]):
+  loop 1: Example 1 (eq. 41) nominal, Table 1 static gain D_C = -24.86, alpha = 0.75 (stiff:
+          eigenvalue -22.5);
+  loop 2: Example 2 (eq. 42) nominal, Table 2 static gain D_C = -3.74, alpha = 1.2 (weakly
+          damped: Matignon margin 0.022 rad), x'(0) = 0.
+
+For N = 1e3, 1e4, 1e5 steps: folmi's FFT product-trapezoid scheme (best of 3 wall times),
+its maximum error for t >= 1 and for t < 1 against the exact Mittag-Leffler solution, and
+two plain O(N^2) full-memory numpy schemes measured in the same run: the same trapezoid
+rule step by step (``method="trapezoid-direct"``: same numbers, so the ratio is pure speed)
+and Diethelm's explicit Adams-Bashforth-Moulton predictor-corrector (fde12's scheme).  The
+whole run takes a few minutes (the O(N^2) schemes at N = 1e5); --abm-max / --direct-max
+limit them.  Also: the exact method's time for 1e3 points and
+its agreement between the two Mittag-Leffler routes.
+
+Run:  python benchmarks/simulation.py [--out benchmarks/simulation-results.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import time
+
+import numpy as np
+import scipy
+
+from folmi.models import Controller, IntervalMatrix, IntervalPlant, closed_loop
+from folmi.simulation import simulate, trapezoid_weights
+
+T_FINAL = 10.0
+X0 = np.array([1.0, -1.0, 0.5])
+NS = (1_000, 10_000, 100_000)
+
+
+def problems() -> list[tuple[str, np.ndarray, float]]:
+    A1 = IntervalMatrix(
+        [[2, -8, 1], [9, 6, 1], [1, 2, -1]], [[2.5, -7, 1.5], [9.5, 6.5, 1.5], [1.5, 2.5, -0.5]]
+    )
+    B1 = IntervalMatrix([[1], [-1], [0]], [[1.5], [-0.6], [0]])
+    p1 = IntervalPlant(0.75, A1, B1, [[1.0, 0.0, 1.0]])
+    A2 = IntervalMatrix(
+        [[-1.1, -1.5, 3], [0.8, -2.6, 0.7], [-1.4, -4, -1.2]],
+        [[-0.9, -1, 4], [1.2, -2, 1.3], [-1, -3, -0.8]],
+    )
+    B2 = IntervalMatrix([[1], [1.9], [0.9]], [[1.1], [2], [1]])
+    p2 = IntervalPlant(1.2, A2, B2, [[1.0, 0.0, -1.0]])
+    out = []
+    for name, plant, gain in (("loop 1 (a=0.75)", p1, -24.86), ("loop 2 (a=1.2)", p2, -3.74)):
+        A0, B0 = plant.nominal()
+        out.append((name, closed_loop(A0, B0, plant.C, Controller.static([[gain]])), plant.alpha))
+    return out
+
+
+def states(res) -> np.ndarray:
+    return np.asarray(res.states).reshape(res.nstates, -1).T
+
+
+def best_time(repeat: int, fn, *args, **kwargs) -> tuple[float, object]:
+    """Best wall time (s) of ``repeat`` calls of fn(*args, **kwargs), and its result."""
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def abm_full_memory(A: np.ndarray, alpha: float, N: int) -> np.ndarray:
+    """Diethelm's PECE (Adams-Bashforth-Moulton, as fde12) with full-memory numpy sums."""
+    n = A.shape[0]
+    h = T_FINAL / N
+    a, a_start = trapezoid_weights(alpha, N)
+    k = np.arange(N + 1, dtype=float)
+    b = ((k + 1) ** alpha - k**alpha) / math.gamma(alpha + 1)  # predictor (rectangle) weights
+    ha = h**alpha
+    x = np.empty((N + 1, n))
+    f = np.empty((N + 1, n))
+    x[0] = X0
+    f[0] = A @ X0
+    with np.errstate(over="ignore", invalid="ignore"):
+        for m in range(1, N + 1):
+            xp = X0 + ha * (b[m - 1 :: -1] @ f[:m])  # x^P_m = x0 + h^α Σ b_{m-1-j} f_j
+            hist = a_start[m] * f[0] + a[m - 1 : 0 : -1] @ f[1:m]
+            x[m] = X0 + ha * (hist + a[0] * (A @ xp))  # corrector: trapezoid with f(x^P)
+            f[m] = A @ x[m]
+    return x
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", help="also write the markdown tables to this file")
+    parser.add_argument("--abm-max", type=int, default=100_000, help="largest N for ABM")
+    parser.add_argument("--direct-max", type=int, default=100_000, help="largest N, direct")
+    args = parser.parse_args()
+    load0 = os.getloadavg()[0]
+
+    lines = [
+        "# Simulation benchmark (benchmarks/simulation.py)",
+        "",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared), Python "
+        f"{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}. "
+        f"t in [0, {T_FINAL:g}], x0 = [1, -1, 0.5], u = 0. Errors are max over the grid and "
+        "the states, against the exact Mittag-Leffler solution on the same grid.",
+        "",
+        "| problem | N | folmi trapezoid (s) | error t >= 1 | error t < 1 | order t >= 1 "
+        "| direct O(N^2) trapezoid (s) | speed-up | max diff direct | ABM O(N^2) (s) "
+        "| speed-up | ABM error t >= 1 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    exact_lines = [
+        "",
+        "| problem | exact, 1e3 points (s) | route | eig vs schur-parlett | exact, 1e5 points (s) "
+        "| trapezoid N = 100: error t >= 1 | ABM N = 100: max abs state |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, A, alpha in problems():
+        t_big = np.linspace(0, T_FINAL, NS[-1] + 1)
+        te_big, ref_res = best_time(1, simulate, A, alpha=alpha, t=t_big, x0=X0, method="exact")
+        ref = states(ref_res)
+        prev = None
+        for N in NS:
+            stride = NS[-1] // N
+            r = ref[::stride]
+            t = t_big[::stride]
+            grid = dict(alpha=alpha, t_final=T_FINAL, steps=N, x0=X0)
+            tf, res = best_time(3, simulate, A, method="trapezoid", **grid)
+            x = states(res)
+            err = np.max(np.abs(x - r), axis=1)
+            e1, e0 = float(np.max(err[t >= 1])), float(np.max(err[t < 1]))
+            order = "" if prev is None else f"{math.log10(prev / e1):.2f}"
+            prev = e1
+            direct = abm = abm_err = diff = ratio = abm_ratio = "n/a"
+            if N <= args.direct_max:
+                td, dres = best_time(1, simulate, A, method="trapezoid-direct", **grid)
+                direct, ratio = f"{td:.3g}", f"{td / tf:.0f}x"
+                diff = f"{np.max(np.abs(states(dres) - x)):.1e}"
+            if N <= args.abm_max:
+                ta, xa = best_time(1, abm_full_memory, A, alpha, N)
+                ea = np.max(np.abs(xa - r), axis=1)
+                abm, abm_err = f"{ta:.3g}", f"{np.max(ea[t >= 1]):.1e}"
+                abm_ratio = f"{ta / tf:.0f}x"
+            row = (
+                f"| {name} | {N:.0e} | {tf:.3g} | {e1:.1e} | {e0:.1e} | {order} | {direct} "
+                f"| {ratio} | {diff} | {abm} | {abm_ratio} | {abm_err} |"
+            )
+            print(row, flush=True)
+            lines.append(row)
+        t1k = np.linspace(0, T_FINAL, 1001)
+        te, eres = best_time(5, simulate, A, alpha=alpha, t=t1k, x0=X0, method="exact")
+        sp = simulate(A, alpha=alpha, t=t1k, x0=X0, method="exact", ml_route="schur-parlett")
+        route_diff = np.max(np.abs(states(eres) - states(sp)))
+        t100 = np.linspace(0, T_FINAL, 101)
+        coarse = states(
+            simulate(A, alpha=alpha, t_final=T_FINAL, steps=100, x0=X0, method="trapezoid")
+        )
+        err100 = np.max(np.abs(coarse - ref[:: NS[-1] // 100])[t100 >= 1])
+        abm100 = np.max(np.abs(abm_full_memory(A, alpha, 100)))
+        row = (
+            f"| {name} | {te:.3g} | {eres.ml_route} | {route_diff:.1e} | {te_big:.3g} "
+            f"| {err100:.1e} | {abm100:.1e} |"
+        )
+        print(row, flush=True)
+        exact_lines.append(row)
+    loads = f"load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
+    lines[2] += f" Wall times are best of 3 (1 for the O(N^2) schemes), {loads}."
+    text = "\n".join(lines + exact_lines) + "\n"
+    print()
+    print(text)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,744 @@
+"""Time responses of linear fractional-order systems: exact where possible, fast elsewhere.
+
+The system is D^α x = A x + B u(t), y = C x with the Caputo derivative, 0 < α < 2,
+x(0) = x0 and, when 1 < α < 2, x'(0) = dx0.  Its Volterra form is
+
+    x(t) = x0 + t dx0 + 1/Γ(α) ∫_0^t (t - s)^(α-1) (A x(s) + B u(s)) ds.
+
+Methods (``method=``):
+
+``exact``
+    u = 0 or a constant (step) input applied at t = 0:
+    x(t) = E_α(A t^α) x0 + t E_{α,2}(A t^α) dx0 + t^α E_{α,α+1}(A t^α) B u0, with the matrix
+    Mittag-Leffler function built from the scalar one of :mod:`pymittagleffler` (Garrappa's
+    optimal parabolic contour).  Route ``eig``: A = V Λ V⁻¹ when cond(V) <= ``EIG_COND_MAX``;
+    route ``schur-parlett`` otherwise: complex Schur form, eigenvalues grouped in clusters
+    (Davies & Higham), each cluster block by a Taylor series whose coefficients are Cauchy
+    integrals on a circle (FFT of ``ML_SAMPLES`` values), the coupling by block Parlett
+    recurrences (Sylvester equations).  Cost O(N n) scalar evaluations (eig) or
+    O(N n ML_SAMPLES) plus O(N n^3) (schur-parlett) for N time points; accuracy about 1e-13.
+``trapezoid``
+    Product-integration trapezoidal rule (Garrappa, Math. Comput. Simul. 110 (2015) 96;
+    his FDE_PI2_IM), implicit, on a uniform grid.  Order 2 for smooth solutions; as the
+    solution behaves like t^α near 0, the error at a fixed t > 0 is O(h^min(2, 1+α)) and the
+    sup-norm error over the first steps converges more slowly (measured: 1.5 for α = 0.75).
+    For a linear system the whole scheme is one lower-triangular block-Toeplitz system; in
+    the complex Schur basis of A it is triangular, and each mode's scalar Toeplitz system is
+    solved by an FFT power-series inversion (Newton iteration): O(n N log N + n^2 N), no loop
+    over the steps, no eigenvectors (robust for defective A), stable on stiff problems.
+``trapezoid-direct``
+    The same scheme step by step with full-memory history sums: O(n^2 N^2).  For validation.
+``auto``
+    ``exact`` when the input is zero or constant, otherwise ``trapezoid``.
+
+The result is a :class:`SimulationResult`, a :class:`control.TimeResponseData` whose extra
+attributes ``method``, ``ml_route`` (``"eig"``, ``"schur-parlett"`` or ``None``), ``alpha``
+and ``info`` (a dict with the same facts and a few more) say how it was computed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import control
+import numpy as np
+import scipy.fft as sfft
+import scipy.linalg as sla
+import scipy.special as sps
+from numpy.typing import ArrayLike
+from pymittagleffler import mittag_leffler
+
+from .models import Controller, IntervalPlant, closed_loop
+
+__all__ = [
+    "EIG_COND_MAX",
+    "METHODS",
+    "ML_ROUTES",
+    "SimulationResult",
+    "choose_ml_route",
+    "mittag_leffler_matrix",
+    "simulate",
+    "simulate_closed_loop",
+    "trapezoid_weights",
+]
+
+METHODS = ("auto", "exact", "trapezoid", "trapezoid-direct")
+ML_ROUTES = ("auto", "eig", "schur-parlett")
+EIG_COND_MAX = 1e4  # eigenvector condition number above which the Schur-Parlett route is used
+CLUSTER_DELTA = 0.1  # eigenvalues closer than this (chained) form one Schur-Parlett cluster
+ML_SAMPLES = 32  # points on the Cauchy circle for the Taylor coefficients of a cluster block
+
+InputLike = None | float | Sequence[float] | np.ndarray | Callable[[float], Any]
+
+
+class SimulationResult(control.TimeResponseData):
+    """A :class:`control.TimeResponseData` with how it was computed.
+
+    Attributes (besides python-control's ``time``, ``states`` (n, N+1), ``outputs``,
+    ``inputs``): ``method`` (``"exact"``, ``"trapezoid"`` or ``"trapezoid-direct"``),
+    ``ml_route`` (``"eig"``, ``"schur-parlett"``, or ``None`` for time stepping), ``alpha``
+    and ``info`` (dict: method, ml_route, alpha, steps, h, eigenvector condition number, ...).
+    """
+
+    method: str
+    ml_route: str | None
+    alpha: float
+    info: dict
+
+
+# ---------------------------------------------------------------------------- validation
+
+
+def _matrix(value, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real matrix of numbers") from None
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise ValueError(f"{name} must have {rows} rows, got shape {arr.shape}")
+    if cols is not None and arr.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
+    return arr
+
+
+def _vector(value, name: str, n: int) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a vector of numbers") from None
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have {n} entries, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
+    return arr
+
+
+def _alpha(alpha) -> float:
+    try:
+        a = float(alpha)
+    except (TypeError, ValueError):
+        raise ValueError(f"alpha must be a number, got {alpha!r}") from None
+    if not math.isfinite(a) or not 0 < a < 2:
+        raise ValueError(f"alpha must satisfy 0 < alpha < 2, got {alpha}")
+    return a
+
+
+def _grid(t_final, steps, t) -> tuple[np.ndarray, bool]:
+    """The time grid (N+1,) and whether it is uniform and starts at 0."""
+    if t is not None:
+        if t_final is not None or steps is not None:
+            raise ValueError("give either t or (t_final, steps), not both")
+        tt = np.array(t, dtype=float).reshape(-1)
+        if tt.size < 2:
+            raise ValueError("t must have at least 2 time points")
+        if not np.all(np.isfinite(tt)):
+            raise ValueError("t has a non-finite entry (NaN or Inf)")
+        if tt[0] < 0 or np.any(np.diff(tt) <= 0):
+            raise ValueError("t must be strictly increasing and >= 0")
+        h = tt[-1] / (tt.size - 1)
+        uniform = bool(tt[0] == 0 and np.allclose(np.diff(tt), h, rtol=1e-9, atol=0))
+        return tt, uniform
+    if t_final is None:
+        raise ValueError("give t_final (with steps) or the time grid t")
+    try:
+        tf = float(t_final)
+    except (TypeError, ValueError):
+        raise ValueError(f"t_final must be a number, got {t_final!r}") from None
+    if not math.isfinite(tf) or tf <= 0:
+        raise ValueError(f"t_final must be a finite number > 0, got {t_final}")
+    steps = 1000 if steps is None else steps
+    if isinstance(steps, bool) or not float(steps).is_integer():
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    if int(steps) < 1:
+        raise ValueError(f"steps must be an integer >= 1, got {steps}")
+    return np.linspace(0.0, tf, int(steps) + 1), True
+
+
+def _input(u: InputLike, t: np.ndarray, l: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(samples (N+1, l) or None, constant value (l,) or None) for the input ``u``."""
+    if u is None:
+        return None, None
+    if l == 0:
+        raise ValueError("an input u was given but the system has no input (B is None)")
+    if callable(u):
+        try:
+            vals = np.array([np.broadcast_to(np.asarray(u(tk), float), (l,)) for tk in t])
+        except ValueError as exc:
+            raise ValueError(f"u(t) must return a number or {l} numbers: {exc}") from None
+    else:
+        arr = np.array(u, dtype=float)
+        if arr.ndim == 0 or (arr.ndim == 1 and arr.size == l):
+            vals = np.broadcast_to(arr.reshape(-1), (t.size, l)).copy()
+        elif arr.ndim == 1 and l == 1 and arr.size == t.size:
+            vals = arr.reshape(-1, 1)
+        elif arr.ndim == 2 and arr.shape == (t.size, l):
+            vals = arr
+        else:
+            raise ValueError(
+                f"u must be a constant (a number or {l} numbers), samples of shape "
+                f"({t.size}, {l}) on the time grid, or a callable; got shape {arr.shape}"
+            )
+    if not np.all(np.isfinite(vals)):
+        raise ValueError("u has a non-finite value (NaN or Inf)")
+    const = vals[0].copy() if np.all(vals == vals[0]) else None
+    return vals, const
+
+
+# --------------------------------------------------------------- matrix Mittag-Leffler
+
+
+SERIES_RADIUS = 0.5  # |z| below which E_{α,β}(z) is summed from its power series
+_SERIES_TERMS = 64  # 0.5^64 / min Γ < 1e-19
+
+
+def _ml(z: np.ndarray, alpha: float, beta: float) -> np.ndarray:
+    """Scalar E_{α,β}(z) = Σ_k z^k / Γ(αk + β) elementwise (complex array of any shape).
+
+    pymittagleffler for |z| >= SERIES_RADIUS; the power series below it, because
+    pymittagleffler 0.1 loses accuracy there in some cases (measured: E_{1,2}(0) = nan,
+    E_{1,2}(1e-12) wrong by 1e-4, E_{0.75,1.75}(1e-12) by 2e-13).
+    """
+    shape = np.shape(z)
+    z = np.asarray(z, dtype=complex).reshape(-1)
+    out = np.empty_like(z)
+    near = np.abs(z) < SERIES_RADIUS
+    if np.any(~near):
+        out[~near] = mittag_leffler(z[~near], alpha, beta)
+    if np.any(near):
+        rg = sps.rgamma(alpha * np.arange(_SERIES_TERMS) + beta)  # 1/Γ(αk + β)
+        zn, acc = z[near], np.zeros(int(near.sum()), dtype=complex)
+        for k in range(_SERIES_TERMS - 1, -1, -1):  # Horner
+            acc = acc * zn + rg[k]
+        out[near] = acc
+    return out.reshape(shape)
+
+
+def _eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    lam, V = np.linalg.eig(A)
+    cond = float(np.linalg.cond(V)) if A.shape[0] else 1.0
+    return lam, V, cond if math.isfinite(cond) else math.inf
+
+
+def choose_ml_route(A: ArrayLike) -> str:
+    """``"eig"`` if A's eigenvector matrix has condition number <= EIG_COND_MAX, else
+    ``"schur-parlett"`` (the route ``mittag_leffler_matrix(route="auto")`` takes)."""
+    A = _matrix(A, "A")
+    return "eig" if _eig(A)[2] <= EIG_COND_MAX else "schur-parlett"
+
+
+def _clusters(lam: np.ndarray, delta: float) -> np.ndarray:
+    """Cluster label per eigenvalue: connected components of |λi - λj| <= delta."""
+    n = lam.size
+    labels = -np.ones(n, dtype=int)
+    current = 0
+    for i in range(n):
+        if labels[i] >= 0:
+            continue
+        labels[i] = current
+        stack = [i]
+        while stack:
+            k = stack.pop()
+            near = np.flatnonzero((np.abs(lam - lam[k]) <= delta) & (labels < 0))
+            labels[near] = current
+            stack.extend(near.tolist())
+        current += 1
+    return labels
+
+
+def _ordered_schur(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[slice]]:
+    """Complex Schur form A = Q T Qᴴ with each eigenvalue cluster contiguous on diag(T)."""
+    T, Q = sla.schur(A.astype(complex), output="complex")
+    labels = _clusters(np.diag(T).copy(), CLUSTER_DELTA)
+    order = sorted(range(len(labels)), key=lambda i: (labels[i], i))
+    target = labels[order]
+    current = list(labels)
+    for p in range(len(current)):  # move the first eigenvalue of the wanted cluster to p
+        q = next(k for k in range(p, len(current)) if current[k] == target[p])
+        if q != p:
+            T, Q, info = sla.lapack.ztrexc(T, Q, q + 1, p + 1)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"Schur reordering failed (ztrexc info {info})")
+            current.insert(p, current.pop(q))
+    blocks, start = [], 0
+    for p in range(1, len(current) + 1):
+        if p == len(current) or current[p] != current[start]:
+            blocks.append(slice(start, p))
+            start = p
+    return np.triu(T), Q, blocks
+
+
+def _ml_block(Tb: np.ndarray, alpha: float, beta: float, s: np.ndarray) -> np.ndarray:
+    """E_{α,β}(s_k Tb) for an upper-triangular cluster block Tb (p, p): shape (K, p, p).
+
+    Taylor series about the cluster mean σ: E(s Tb) = Σ_j c_j (s (Tb - σ I))^j, with
+    c_j = (1/2πi) ∮ E(w) (w - sσ)^(-j-1) dw on the circle |w - sσ| = R, by the trapezoid
+    rule on ML_SAMPLES points (an FFT); R = max(1, 4 s ρ) with ρ the cluster radius.
+    """
+    p = Tb.shape[0]
+    if p == 1:
+        return _ml(s * Tb[0, 0], alpha, beta)[:, None, None]
+    lam = np.diag(Tb)
+    sigma = lam.mean()
+    rho = float(np.max(np.abs(lam - sigma)))
+    R = np.maximum(1.0, 4.0 * s * rho)  # (K,)
+    M = ML_SAMPLES
+    circle = np.exp(2j * np.pi * np.arange(M) / M)
+    w = (s * sigma)[:, None] + R[:, None] * circle[None, :]  # (K, M)
+    coef = sfft.fft(_ml(w, alpha, beta), axis=1) / M  # c_j R^j, (K, M)
+    X = (s / R)[:, None, None] * (Tb - sigma * np.eye(p))[None]  # (K, p, p)
+    out = np.broadcast_to(coef[:, -1, None, None] * np.eye(p), X.shape).copy()
+    for j in range(M - 2, -1, -1):  # Horner: Σ_j (c_j R^j) X^j
+        out = out @ X
+        out += coef[:, j, None, None] * np.eye(p)
+    return out
+
+
+def _ml_schur_parlett(A: np.ndarray, alpha: float, beta: float, s: np.ndarray) -> np.ndarray:
+    """E_{α,β}(s_k A) for each scale s_k by block Schur-Parlett: shape (K, n, n) complex."""
+    n = A.shape[0]
+    T, Q, blocks = _ordered_schur(A)
+    K = s.size
+    F = np.zeros((K, n, n), dtype=complex)
+    for b in blocks:
+        F[:, b, b] = _ml_block(T[b, b], alpha, beta, s)
+    nb = len(blocks)
+    for d in range(1, nb):  # block superdiagonals: T_ii F_ij - F_ij T_jj = RHS (Parlett)
+        for i in range(nb - d):
+            j = i + d
+            bi, bj = blocks[i], blocks[j]
+            rhs = F[:, bi, bi] @ T[bi, bj] - T[bi, bj] @ F[:, bj, bj]
+            for k in range(i + 1, j):
+                bk = blocks[k]
+                rhs += F[:, bi, bk] @ T[bk, bj] - T[bi, bk] @ F[:, bk, bj]
+            Ti, Tj = T[bi, bi], T[bj, bj]
+            pi, pj = Ti.shape[0], Tj.shape[0]
+            L = np.kron(Ti, np.eye(pj)) - np.kron(np.eye(pi), Tj.T)  # row-major vec
+            sol = np.linalg.solve(L, rhs.reshape(K, pi * pj).T).T
+            F[:, bi, bj] = sol.reshape(K, pi, pj)
+    return Q[None] @ F @ Q.conj().T[None]
+
+
+def mittag_leffler_matrix(
+    A: ArrayLike,
+    alpha: float,
+    beta: float = 1.0,
+    *,
+    scale: float | ArrayLike = 1.0,
+    route: str = "auto",
+) -> np.ndarray:
+    """The matrix Mittag-Leffler function E_{α,β}(s A).
+
+    A: (n, n) real; scale s: a number or an array (K,) of numbers; route: ``"auto"``,
+    ``"eig"`` or ``"schur-parlett"`` (see the module docstring).  Returns (n, n), or
+    (K, n, n) for an array of scales; real when A is real.
+    """
+    A = _matrix(A, "A")
+    if A.shape[0] != A.shape[1]:
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    alpha = _alpha(alpha)
+    route = _route(A, route)[0]
+    s = np.asarray(scale, dtype=float)
+    ss = s.reshape(-1)
+    if route == "eig":
+        lam, V, _ = _eig(A)
+        E = _ml(ss[:, None] * lam[None, :], alpha, beta)  # (K, n)
+        F = (V[None] * E[:, None, :]) @ np.linalg.inv(V)[None]  # V diag(E) V⁻¹
+    else:
+        F = _ml_schur_parlett(A, alpha, beta, ss)
+    F = F.real
+    return F[0] if s.ndim == 0 else F
+
+
+def _route(A: np.ndarray, route: str) -> tuple[str, float]:
+    if route not in ML_ROUTES:
+        raise ValueError(f"ml_route must be one of {', '.join(ML_ROUTES)}, got {route!r}")
+    cond = _eig(A)[2]
+    if route == "auto":
+        route = "eig" if cond <= EIG_COND_MAX else "schur-parlett"
+    return route, cond
+
+
+def _exact(A, alpha, t, terms, route) -> np.ndarray:
+    """Σ t^p E_{α,β}(A t^α) v over terms (β, p, v): states (N+1, n)."""
+    s = t**alpha
+    x = np.zeros((t.size, A.shape[0]))
+    if route == "eig":
+        lam, V, _ = _eig(A)
+        for beta, p, v in terms:
+            c = np.linalg.solve(V, v.astype(complex))
+            E = _ml(s[:, None] * lam[None, :], alpha, beta)  # (N+1, n)
+            x += (t**p)[:, None] * ((E * c[None, :]) @ V.T).real  # V E(Λ s) V⁻¹ v
+    else:
+        for beta, p, v in terms:
+            F = _ml_schur_parlett(A, alpha, beta, s)
+            x += (t**p)[:, None] * (F @ v.astype(complex)).real
+    x[t == 0] = terms[0][2]  # E_α(0) = I exactly; the other terms vanish at t = 0
+    return x
+
+
+# ---------------------------------------------------------- product-integration trapezoid
+
+
+def _binom(p: float, jmax: int) -> np.ndarray:
+    """Generalised binomial coefficients C(p, j), j = 0..jmax."""
+    c = np.ones(jmax + 1)
+    for j in range(1, jmax + 1):
+        c[j] = c[j - 1] * (p - j + 1) / j
+    return c
+
+
+def trapezoid_weights(alpha: float, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Weights of the product trapezoidal rule, times Γ(α+2), are returned divided by it.
+
+    Returns (a, a_start): a (N+1,) with a_0 = 1/Γ(α+2) and
+    a_k = ((k+1)^(α+1) - 2 k^(α+1) + (k-1)^(α+1)) / Γ(α+2), and a_start (N+1,) with
+    a_start[n] = ((n-1)^(α+1) - n^α (n - α - 1)) / Γ(α+2) (the weight of f_0 at step n,
+    a_start[0] unused = 0).  Large k use the binomial series, so no cancellation occurs.
+    """
+    p = alpha + 1.0
+    k = np.arange(N + 1, dtype=float)
+    a = np.empty(N + 1)
+    a[0] = 1.0
+    small = k < 16
+    ks = k[small][1:]
+    a[1 : ks.size + 1] = (ks + 1) ** p - 2 * ks**p + (ks - 1) ** p
+    kl = k[~small]
+    if kl.size:  # k^p [(1+x)^p + (1-x)^p - 2] = 2 k^p Σ_j C(p, 2j) x^(2j), x = 1/k
+        x2 = (1.0 / kl) ** 2
+        cb = _binom(p, 40)
+        acc = np.zeros_like(kl)
+        for j in range(20, 0, -1):
+            acc = (acc + cb[2 * j]) * x2
+        a[~small] = 2 * kl**p * acc
+    a_start = np.zeros(N + 1)
+    ns = k[1:][k[1:] < 16]
+    a_start[1 : ns.size + 1] = (ns - 1) ** p - ns**alpha * (ns - alpha - 1)
+    nl = k[16:]
+    if nl.size:  # n^p [(1-x)^p - 1 + p x] = n^p Σ_{j>=2} C(p, j) (-x)^j, x = 1/n
+        x = -1.0 / nl
+        cb = _binom(p, 40)
+        acc = np.zeros_like(nl)
+        for j in range(40, 1, -1):
+            acc = (acc + cb[j]) * x
+        a_start[16:] = nl**p * acc * x
+    g = math.gamma(alpha + 2)
+    return a / g, a_start / g
+
+
+def _fft_len(n: int) -> int:
+    """A fast FFT length >= n (a product of small primes)."""
+    return sfft.next_fast_len(max(n, 1), real=False)
+
+
+def _series_inverse(mu: np.ndarray, a: np.ndarray, N: int) -> np.ndarray:
+    """g_i (N,) with (1 - μ_i a(ζ)) g_i(ζ) = 1 mod ζ^N for each μ_i, by Newton iteration
+    g <- g - g (c g - 1) doubling the length (FFT products): returns (len(μ), N)."""
+    c0 = 1.0 - mu * a[0]
+    g = (1.0 / c0)[:, None].astype(complex)
+    m = 1
+    while m < N:
+        m2 = min(2 * m, N)
+        L = _fft_len(m2 + m)
+        Ahat = sfft.fft(a[:m2], L)
+        C = 1.0 - mu[:, None] * Ahat[None, :]  # FFT of c mod ζ^m2 (the 1 is δ_0)
+        G = sfft.fft(g, L, axis=1)
+        e = sfft.ifft(C * G, axis=1)[:, m:m2]  # c g = 1 + ζ^m e + ...
+        D = np.zeros((mu.size, L), dtype=complex)
+        D[:, m:m2] = e
+        corr = sfft.ifft(G * sfft.fft(D, axis=1), axis=1)[:, m:m2]
+        g = np.concatenate([g, -corr], axis=1)
+        m = m2
+    return g[:, :N]
+
+
+def _trapezoid_fft(A, B, alpha, h, N, x0, dx0, uvals) -> np.ndarray:
+    """Product trapezoidal rule on t_n = n h, n = 0..N, via Schur + FFT: states (N+1, n).
+
+    x_n = x0 + t_n dx0 + h^α [ã_n f_0 + Σ_{j=1}^n a_{n-j} f_j], f_j = A x_j + B u_j.
+    In the Schur basis A = Q T Qᴴ, with s_k = Qᴴ x_{k+1}: (I - h^α T a(ζ)) s(ζ) = ρ(ζ).
+    """
+    n = A.shape[0]
+    a, a_start = trapezoid_weights(alpha, N)
+    T, Q = sla.schur(A.astype(complex), output="complex")
+    T = np.triu(T)
+    QH = Q.conj().T
+    ha = h**alpha
+    mu = ha * np.diag(T)
+    c0 = 1.0 - mu * a[0]
+    if np.any(np.abs(c0) < 1e-12):
+        raise ValueError("step too large: 1 - h^α λ/Γ(α+2) = 0 for an eigenvalue λ; use more steps")
+    g = _series_inverse(mu, a, N)
+    L = _fft_len(2 * N)
+    Ghat = sfft.fft(g, L, axis=1)
+    # FFT of g_i * a mod ζ^N: from (1 - μ_i a) g_i = 1 it is (g_i - 1)/μ_i, used when |λ_i|
+    # is not small (the division costs about eps/|λ_i|); otherwise by an FFT product
+    GAhat = np.empty_like(Ghat)
+    big = np.abs(np.diag(T)) >= 1e-2
+    GAhat[big] = (Ghat[big] - 1.0) / mu[big, None]
+    if not np.all(big):
+        ga = sfft.ifft(Ghat[~big] * sfft.fft(a[:N], L)[None, :], axis=1)[:, :N]
+        GAhat[~big] = sfft.fft(ga, L, axis=1)
+    tn = h * np.arange(1, N + 1)
+    f0 = A @ x0
+    Bu = None
+    if uvals is not None:
+        f0 = f0 + B @ uvals[0]
+        Bu = (QH @ (B @ uvals[1:].T)).astype(complex)  # (n, N): Qᴴ B u_j, j = 1..N
+    # ρ_k = Qᴴ (x0 + t dx0 + h^α ã f_0) at t_{k+1}: combine the FFTs of three scalar series
+    z0, z1, zf = QH @ x0, QH @ dx0, ha * (QH @ f0)
+    ones_hat = sfft.fft(np.ones(N), L)
+    t_hat = sfft.fft(tn, L)
+    start_hat = sfft.fft(a_start[1:], L)
+    Bu_hat = sfft.fft(Bu, L, axis=1) if Bu is not None else None
+    S_hat = np.zeros((n, L), dtype=complex)  # FFTs of the truncated solutions s_k
+    s = np.zeros((n, N), dtype=complex)
+    for i in range(n - 1, -1, -1):  # back substitution over the triangular T
+        rho_hat = z0[i] * ones_hat + z1[i] * t_hat + zf[i] * start_hat
+        v_hat = T[i, i + 1 :] @ S_hat[i + 1 :] if i < n - 1 else np.zeros(L, complex)
+        if Bu_hat is not None:
+            v_hat = v_hat + Bu_hat[i]
+        s[i] = sfft.ifft(Ghat[i] * rho_hat + ha * GAhat[i] * v_hat)[:N]  # g (ρ + h^α a v)
+        if i > 0:
+            S_hat[i] = sfft.fft(s[i], L)
+    x = np.empty((N + 1, n))
+    x[0] = x0
+    x[1:] = (Q @ s).real.T
+    return x
+
+
+def _trapezoid_direct(A, B, alpha, h, N, x0, dx0, uvals) -> np.ndarray:
+    """The same scheme step by step with full-memory sums (O(n^2 N^2)): states (N+1, n)."""
+    n = A.shape[0]
+    a, a_start = trapezoid_weights(alpha, N)
+    ha = h**alpha
+    lu = sla.lu_factor(np.eye(n) - ha * a[0] * A)
+    Bu = np.zeros((N + 1, n)) if uvals is None else uvals @ B.T
+    x = np.empty((N + 1, n))
+    f = np.empty((N + 1, n))
+    x[0] = x0
+    f[0] = A @ x0 + Bu[0]
+    for k in range(1, N + 1):
+        hist = a_start[k] * f[0] + a[k - 1 : 0 : -1] @ f[1:k]  # ã_k f_0 + Σ_{j<k} a_{k-j} f_j
+        rhs = x0 + k * h * dx0 + ha * (hist + a[0] * Bu[k])
+        x[k] = sla.lu_solve(lu, rhs)
+        f[k] = A @ x[k] + Bu[k]
+    return x
+
+
+# ------------------------------------------------------------------------------ front ends
+
+
+def simulate(
+    A: ArrayLike,
+    B: ArrayLike | None = None,
+    C: ArrayLike | None = None,
+    *,
+    alpha: float,
+    t_final: float | None = None,
+    steps: int | None = None,
+    t: ArrayLike | None = None,
+    x0: ArrayLike | None = None,
+    dx0: ArrayLike | None = None,
+    u: InputLike = None,
+    method: str = "auto",
+    ml_route: str = "auto",
+    state_labels: Sequence[str] | None = None,
+    output_labels: Sequence[str] | None = None,
+    input_labels: Sequence[str] | None = None,
+    sysname: str | None = None,
+) -> SimulationResult:
+    """Time response of D^α x = A x + B u, y = C x (Caputo, 0 < α < 2).
+
+    A (n, n), B (n, l) or None (no input), C (m, n) or None (y = x).  Time grid: uniform
+    ``t = linspace(0, t_final, steps + 1)`` (steps defaults to 1000), or an explicit
+    increasing ``t`` (N+1,) (uniform from 0 for the time-stepping methods).  x0 (n,) defaults
+    to 0; dx0 = x'(0) (n,) only for 1 < α < 2 (default 0).  u: None (zero), a constant
+    (number or (l,): a step at t = 0), samples (N+1, l) on the grid, or a callable u(t) -> (l,).
+    method: ``auto`` | ``exact`` | ``trapezoid`` | ``trapezoid-direct``; ml_route: ``auto`` |
+    ``eig`` | ``schur-parlett`` (exact method only).  Units: t in the system's time unit.
+
+    Returns a :class:`SimulationResult` (a :class:`control.TimeResponseData`): states
+    (n, N+1) labelled x1..xn, outputs (m, N+1) y1..ym, inputs (l, N+1) u1..ul.
+    Raises ValueError for sizes that do not fit, α outside (0, 2), non-finite values,
+    t_final <= 0, steps < 1, an unknown method, or ``exact`` with a time-varying input.
+    """
+    A = _matrix(A, "A")
+    n = A.shape[0]
+    if n == 0 or A.shape != (n, n):
+        raise ValueError(f"A must be a non-empty square matrix, got shape {A.shape}")
+    B = np.zeros((n, 0)) if B is None else _matrix(B, "B", rows=n)
+    l = B.shape[1]
+    C = np.eye(n) if C is None else _matrix(C, "C", cols=n)
+    alpha = _alpha(alpha)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if ml_route not in ML_ROUTES:
+        raise ValueError(f"ml_route must be one of {', '.join(ML_ROUTES)}, got {ml_route!r}")
+    tt, uniform = _grid(t_final, steps, t)
+    x0 = np.zeros(n) if x0 is None else _vector(x0, "x0", n)
+    if dx0 is None:
+        dx0 = np.zeros(n)
+    else:
+        dx0 = _vector(dx0, "dx0", n)
+        if alpha <= 1 and np.any(dx0 != 0):
+            raise ValueError(
+                f"dx0 = x'(0) is only an initial condition for 1 < alpha < 2 "
+                f"(alpha = {alpha:g}); leave it out"
+            )
+    uvals, uconst = _input(u, tt, l)
+    if method == "auto":
+        method = "exact" if uvals is None or uconst is not None else "trapezoid"
+    info: dict = {"method": method, "ml_route": None, "alpha": alpha, "points": int(tt.size)}
+    if method == "exact":
+        if uvals is not None and uconst is None:
+            raise ValueError(
+                "method 'exact' needs u = 0 or a constant (step) input; "
+                "use 'trapezoid' for a time-varying input"
+            )
+        route, cond = _route(A, ml_route)
+        info.update(ml_route=route, eigenvector_cond=cond)
+        terms = [(1.0, 0.0, x0)]  # E_α(A t^α) x0
+        if alpha > 1 and np.any(dx0 != 0):
+            terms.append((2.0, 1.0, dx0))  # t E_{α,2}(A t^α) x'(0)
+        if uconst is not None and np.any(uconst != 0):
+            terms.append((alpha + 1.0, alpha, B @ uconst))  # t^α E_{α,α+1}(A t^α) B u0
+        x = _exact(A, alpha, tt, terms, route)
+    else:
+        if not uniform:
+            raise ValueError(f"method {method!r} needs a uniform time grid starting at 0")
+        N = tt.size - 1
+        h = tt[-1] / N
+        info.update(steps=N, h=h)
+        solver = _trapezoid_fft if method == "trapezoid" else _trapezoid_direct
+        x = solver(A, B, alpha, h, N, x0, dx0, uvals)
+    uout = np.zeros((tt.size, l)) if uvals is None else uvals
+    return _result(
+        tt,
+        x,
+        x @ C.T,
+        uout if l else None,
+        alpha,
+        info,
+        state_labels or [f"x{i + 1}" for i in range(n)],
+        output_labels or [f"y{i + 1}" for i in range(C.shape[0])],
+        input_labels or [f"u{i + 1}" for i in range(l)],
+        sysname,
+    )
+
+
+def _result(t, x, y, u, alpha, info, xl, yl, ul, sysname) -> SimulationResult:
+    """Wrap arrays (time-major) into a SimulationResult (python-control: time last)."""
+    issiso = u is not None and u.shape[1] == 1 and y.shape[1] == 1
+    res = SimulationResult(
+        t,
+        y.T,
+        states=x.T,
+        inputs=None if u is None else u.T,
+        issiso=issiso,
+        output_labels=list(yl),
+        state_labels=list(xl),
+        input_labels=list(ul) if u is not None else None,
+        sysname=sysname,
+        success=bool(np.all(np.isfinite(x))),
+        message=f"folmi: method={info['method']}, ml_route={info['ml_route']}",
+    )
+    res.method, res.ml_route, res.alpha, res.info = info["method"], info["ml_route"], alpha, info
+    return res
+
+
+def simulate_closed_loop(
+    plant: IntervalPlant,
+    controller: Controller,
+    member: str | tuple[ArrayLike, ArrayLike] = "nominal",
+    *,
+    t_final: float | None = None,
+    steps: int | None = None,
+    t: ArrayLike | None = None,
+    x0: ArrayLike | None = None,
+    dx0: ArrayLike | None = None,
+    w: InputLike = None,
+    method: str = "auto",
+    ml_route: str = "auto",
+) -> SimulationResult:
+    """Closed loop of a plant member with the controller (eq. 18-20).
+
+    member: ``"nominal"`` (A0, B0) or a tuple (A (n, n), B (n, l)).  x0: plant-sized (n,)
+    (controller state starts at 0) or full (n + n_c,); dx0 likewise (1 < α < 2 only).
+    w: optional disturbance added to the plant input, u = C_C x_c + D_C y + w (same forms
+    as ``u`` in :func:`simulate`).  States are labelled x1..xn, xc1..xc_nc; outputs y1..ym
+    are the plant outputs y = C x; inputs u1..ul are the control signal u(t) above.
+    Other arguments as in :func:`simulate`.
+    """
+    controller.check_fits(plant)
+    n, nc, l = plant.n, controller.order, plant.l
+    if isinstance(member, str):
+        if member != "nominal":
+            raise ValueError(f"member must be 'nominal' or a tuple (A, B), got {member!r}")
+        Am, Bm = plant.nominal()
+    else:
+        try:
+            Am, Bm = member
+        except (TypeError, ValueError):
+            raise ValueError("member must be 'nominal' or a tuple (A, B)") from None
+        Am = _matrix(Am, "member A", rows=n, cols=n)
+        Bm = _matrix(Bm, "member B", rows=n, cols=l)
+    Acl = closed_loop(Am, Bm, plant.C, controller)  # eq. (20)
+    Bcl = np.vstack([Bm, np.zeros((nc, l))])
+    Ccl = np.hstack([plant.C, np.zeros((plant.m, nc))])
+    x0 = _full_state(x0, "x0", n, nc)
+    dx0 = None if dx0 is None else _full_state(dx0, "dx0", n, nc)
+    labels = [f"x{i + 1}" for i in range(n)] + [f"xc{i + 1}" for i in range(nc)]
+    res = simulate(
+        Acl,
+        Bcl if w is not None else None,
+        Ccl,
+        alpha=plant.alpha,
+        t_final=t_final,
+        steps=steps,
+        t=t,
+        x0=x0,
+        dx0=dx0,
+        u=w,
+        method=method,
+        ml_route=ml_route,
+        state_labels=labels,
+        sysname=plant.name or "closed loop",
+    )
+    x = res.states.T  # (N+1, n + nc)
+    K = np.hstack([controller.D_C @ plant.C, controller.C_C])  # u = D_C C x + C_C x_c
+    uctl = x @ K.T
+    if w is not None:
+        uctl = uctl + res.inputs.reshape(l, -1).T
+    info = dict(res.info, member="nominal" if isinstance(member, str) else "given")
+    return _result(
+        res.time,
+        x,
+        res.outputs.reshape(plant.m, -1).T,
+        uctl,
+        plant.alpha,
+        info,
+        labels,
+        [f"y{i + 1}" for i in range(plant.m)],
+        [f"u{i + 1}" for i in range(l)],
+        res.sysname,
+    )
+
+
+def _full_state(v, name: str, n: int, nc: int) -> np.ndarray:
+    try:
+        arr = np.array(v, dtype=float).reshape(-1) if v is not None else np.zeros(n)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a vector of numbers") from None
+    if arr.size == n:
+        arr = np.concatenate([arr, np.zeros(nc)])
+    if arr.size != n + nc:
+        raise ValueError(
+            f"{name} must have {n} (plant) or {n + nc} (plant + controller) entries, got {arr.size}"
+        )
+    return _vector(arr, name, n + nc)
