@@ -2,6 +2,7 @@
 
 from .io import InputError, load_controller, load_plant
 from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop, closed_loop_batch
+from .plotting import plot_eigenvalues, plot_response
 from .simulation import SimulationResult, simulate, simulate_closed_loop
 from .stability import Verification, matignon_margin, verify
 from .synthesis import DesignResult, design
@@ -24,6 +25,8 @@ __all__ = [
     "load_controller",
     "load_plant",
     "matignon_margin",
+    "plot_eigenvalues",
+    "plot_response",
     "simulate",
     "simulate_closed_loop",
     "verify",

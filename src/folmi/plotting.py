@@ -8,8 +8,11 @@ functions work headless (Agg) and do not touch pyplot's global state.
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -32,6 +35,8 @@ __all__ = [
     "plot_eigenvalues",
     "plot_response",
     "new_axes",
+    "FIGURE_FORMATS",
+    "save_figure",
 ]
 
 # Okabe-Ito colours: distinguishable with the common colour-vision deficiencies
@@ -40,6 +45,29 @@ CLOSED_LOOP_COLOR = "#0072B2"  # blue
 SECTOR_COLOR = "#9e9e9e"
 RESPONSE_COLORS = ["#000000", "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9"]
 STATE_STYLES = ["-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3))]
+
+
+FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+
+
+def save_figure(fig: Figure, path: str | os.PathLike, dpi: float = 150) -> None:
+    """Save ``fig`` to ``path`` (PNG, SVG or PDF by the suffix), atomically: render to a
+    temporary file in the same folder, then rename it over ``path``."""
+    p = Path(path)
+    fmt = FIGURE_FORMATS.get(p.suffix.lower())
+    if fmt is None:
+        raise ValueError(f"unknown figure type {p.suffix!r} (use .png, .svg or .pdf)")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=p.suffix, dir=p.parent)
+    os.close(fd)
+    try:
+        umask = os.umask(0o022)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a figure is an ordinary file
+        fig.savefig(tmp, format=fmt, dpi=dpi)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def new_axes(figsize: tuple[float, float] = (6.4, 6.0)) -> Axes:
@@ -55,6 +83,7 @@ class EigenvaluePlot:
     ax: Axes
     open_loop: PathCollection | None
     closed_loop: PathCollection | None
+    unstable: PathCollection | None  # rings around closed-loop eigenvalues in the sector
     boundary: list[Line2D]  # the rays arg λ = +απ/2 and arg λ = −απ/2
     sector: Polygon  # the unstable sector |arg λ| < απ/2 (clipped to a large disc)
     legend: Legend | None
@@ -107,7 +136,7 @@ def _sector_polygon(phi: float, radius: float, points: int = 181) -> np.ndarray:
 
 
 def _limits(
-    values: np.ndarray, pad: float = 0.08, ratio: tuple[float, float] = (1.0, 1.6)
+    values: np.ndarray, pad: float = 0.08, ratio: tuple[float, float] = (1.0, 1.35)
 ) -> tuple[tuple[float, float], tuple[float, float]]:
     """Axis limits holding every value and the origin, padded, symmetric about the real
     axis, widened so that width / height lies in ``ratio`` (equal aspect stays readable)."""
@@ -139,6 +168,7 @@ def plot_eigenvalues(
     open_loop_color: str = OPEN_LOOP_COLOR,
     closed_loop_color: str = CLOSED_LOOP_COLOR,
     controller_label: str | None = None,
+    mark_unstable: bool = True,
 ) -> EigenvaluePlot:
     """Eigenvalues of the interval family and the stability boundary |arg λ| = απ/2.
 
@@ -146,7 +176,8 @@ def plot_eigenvalues(
     and ``samples`` seeded uniform interior members.  Open-loop eigenvalues (of A) are drawn
     in one colour, closed-loop eigenvalues (of A_cl, eq. 20, for the same members) in
     another; the rays arg λ = ±απ/2 are drawn and the unstable sector |arg λ| < απ/2 is
-    shaded (for α > 1 it reaches into the left half-plane).
+    shaded (for α > 1 it reaches into the left half-plane).  With ``mark_unstable``,
+    closed-loop eigenvalues inside the unstable sector are ringed (the counterexamples).
     """
     if samples < 0:
         raise ValueError("samples must be >= 0")
@@ -184,7 +215,7 @@ def plot_eigenvalues(
                          if sign == 1 else None)
         rays.append(ray)
 
-    ol_art = cl_art = None
+    ol_art = cl_art = bad_art = None
     if open_loop:
         ol_art = ax.scatter(ol_eig.real, ol_eig.imag, s=14, marker="x", linewidths=0.8,
                             color=open_loop_color, alpha=0.7, zorder=2, rasterized=True,
@@ -195,6 +226,12 @@ def plot_eigenvalues(
         cl_art = ax.scatter(cl_eig.real, cl_eig.imag, s=10, marker="o", linewidths=0,
                             color=closed_loop_color, alpha=0.6, zorder=3, rasterized=True,
                             label=rf"closed loop: eig($A_{{cl}}$), {name}{ol_note}")
+        bad = cl_eig[np.abs(np.angle(cl_eig)) < phi]
+        if mark_unstable and bad.size:
+            bad_art = ax.scatter(bad.real, bad.imag, s=26, marker="o", facecolors="none",
+                                 edgecolors="black", linewidths=0.45, zorder=4,
+                                 label=f"closed loop in the unstable sector: {bad.size} "
+                                       "eigenvalues")
 
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
@@ -208,7 +245,8 @@ def plot_eigenvalues(
     if legend:  # below the axes, so that it never hides an eigenvalue
         leg = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize="small",
                         frameon=False)
-    return EigenvaluePlot(ax, ol_art, cl_art, rays, sector, leg, ol_eig, cl_eig, nv, ns)
+    return EigenvaluePlot(ax, ol_art, cl_art, bad_art, rays, sector, leg, ol_eig, cl_eig, nv,
+                          ns)
 
 
 @dataclass
@@ -235,6 +273,7 @@ def plot_response(
     states: str = "plant",
     samples: int = 2000,
     seed: int | None = 0,
+    method: str = "auto",
     title: str | None = None,
     legend: bool = True,
     colors: Sequence[str] | None = None,
@@ -245,7 +284,9 @@ def plot_response(
     the interval family with the smallest Matignon margin found by :func:`folmi.verify`
     (vertices and ``samples`` random members).  Each controller has its own colour, each
     state its own line style.  ``states`` is ``"plant"`` (x1..xn) or ``"all"`` (plus the
-    controller states).  x0 defaults to ones for the plant states, the controller starts at 0.
+    controller states).  x0 defaults to ones for the plant states (a plant-sized x0 starts
+    the controller at 0); dx0 = x'(0) for 1 < α < 2.  ``method`` is the simulation method
+    of :func:`folmi.simulation.simulate` (``auto``: the exact Mittag-Leffler solution).
     """
     from .simulation import simulate_closed_loop
     from .stability import verify
@@ -263,30 +304,31 @@ def plot_response(
         raise ValueError(f"{len(labels)} labels for {len(controllers)} controllers")
     for c in controllers:
         c.check_fits(plant)
-    ax = new_axes((7.0, 4.4)) if ax is None else ax
+    ax = new_axes((7.0, 5.0)) if ax is None else ax
     colors = list(colors or RESPONSE_COLORS)
     x0 = np.ones(plant.n) if x0 is None else np.asarray(x0, dtype=float)
 
     all_lines, responses, members = [], [], []
     for i, ctrl in enumerate(controllers):
         if member == "nominal":
-            A, B = plant.nominal()
+            which: str | tuple[np.ndarray, np.ndarray] = "nominal"
             members.append("nominal")
         else:
             v = verify(plant, ctrl, samples=samples, seed=seed, certificate=False)
-            A, B = v.worst_member
-            members.append(f"worst ({v.worst_kind}, margin {v.worst_margin:.3g} rad)")
-        resp = simulate_closed_loop(A, B, plant.C, ctrl, plant.alpha, t_final=t_final,
-                                    steps=steps, x0=x0, dx0=dx0)
+            which = v.worst_member
+            members.append(f"worst member ({v.worst_kind}, margin {v.worst_margin:.3g} rad)")
+        resp = simulate_closed_loop(plant, ctrl, which, t_final=t_final, steps=steps, x0=x0,
+                                    dx0=dx0, method=method)
         responses.append(resp)
         name = labels[i] if labels is not None else f"$n_c$ = {ctrl.order}"
         color = colors[i % len(colors)]
+        lw = max(2.4 - 0.6 * i, 1.1)  # earlier controllers wider: coinciding curves stay visible
         X = np.atleast_2d(resp.states)
         count = plant.n if states == "plant" else X.shape[0]
         lines = []
         for j in range(count):
             state = f"$x_{{{j + 1}}}$" if j < plant.n else f"$x_{{c{j - plant.n + 1}}}$"
-            (ln,) = ax.plot(resp.time, X[j], color=color, lw=1.4,
+            (ln,) = ax.plot(resp.time, X[j], color=color, lw=lw,
                             ls=STATE_STYLES[j % len(STATE_STYLES)], label=f"{name}: {state}")
             lines.append(ln)
         all_lines.append(lines)
@@ -299,6 +341,7 @@ def plot_response(
         ax.set_title(title)
     leg = None
     if legend:
-        ncol = len(controllers) if len(controllers) <= 3 else 2
-        leg = ax.legend(fontsize="small", ncol=ncol, loc="best", framealpha=0.9)
+        ncol = len(controllers) if len(controllers) <= 4 else 2
+        leg = ax.legend(fontsize="small", ncol=ncol, loc="upper center",  # below: hides nothing
+                        bbox_to_anchor=(0.5, -0.14), frameon=False)
     return ResponsePlot(ax, all_lines, responses, members, leg)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ..io import InputError
 
 # one module per subcommand, each with register(subparsers) and run(args) -> exit code
-COMMANDS = ["analyze", "design", "simulate", "verify"]
+COMMANDS = ["analyze", "design", "plot", "reproduce", "simulate", "verify"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,6 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"folmi {args.command}: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `folmi verify ... | head`: quiet, as a SIGPIPE would be
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         print(f"folmi {args.command}: interrupted", file=sys.stderr)
         return 130
