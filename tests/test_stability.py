@@ -320,3 +320,17 @@ def test_certificate_tolerance_is_scale_invariant(scale, alpha):
     assert matignon_margin(A, alpha) > 0
     assert lyapunov_test(A, alpha).holds
     assert not lyapunov_test(-A, alpha).holds
+
+
+@pytest.mark.parametrize("solver", ["CLARABEL", "SCS"])
+@pytest.mark.parametrize("alpha", [0.7, 1.3])
+def test_certificate_never_holds_when_a_vertex_is_unstable(solver, alpha):
+    # no common Lyapunov matrix exists if one matrix is unstable, whatever a solver reports
+    stable = np.array([[-2.0, 1.0], [-1.0, -2.0]])
+    unstable = np.array([[1.0, 1.0], [-1.0, 1.0]])  # arg λ = π/4
+    assert matignon_margin(unstable, alpha) < 0
+    cert = vertex_certificate(np.stack([stable, unstable]), alpha, solver=solver)
+    assert not cert.holds
+    assert cert.max_eig is None or not cert.max_eig < 0
+    cert = vertex_certificate(np.stack([stable, 2 * stable]), alpha, solver=solver)
+    assert cert.holds and cert.max_eig < 0
