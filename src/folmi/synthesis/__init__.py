@@ -54,3 +54,17 @@ def design(
                                      vertex_limit=vertex_limit, solver=solver)
     result.seconds = time.perf_counter() - t0
     return result
+
+from .scaled import design_scaled  # noqa: E402
+from .vertex import design_vertex  # noqa: E402
+
+register_method("vertex", design_vertex)
+register_method("scaled", design_scaled)
+
+from .iterative import design_iterative  # noqa: E402
+
+register_method("iterative", design_iterative)
+
+from .auto import design_auto  # noqa: E402
+
+register_method("auto", design_auto)
