@@ -93,7 +93,7 @@ def test_scalar_plant_threshold_is_minus_4(alpha):
 def test_full_column_rank_C_gives_exact_recovery(ex, order):
     p = example(ex)
     plant = IntervalPlant(p.alpha, p.A, p.B, np.eye(3))
-    r = folmi.design(plant, order, samples=1000)
+    r = folmi.design(plant, order, method="paper", samples=1000)
     assert r.status == "feasible"
     assert r.recovery_residual < 1e-8 * max(1.0, np.abs(r.values["T4"]).max())
     assert not any("full column rank" in w for w in r.warnings)
@@ -243,11 +243,11 @@ def test_corollary_1_certain_plant():
                           np.eye(2))
     lmi = PaperLMI(plant, 0)
     assert lmi.q == 0 and lmi.eta is None and lmi.lmi.shape == (2, 2)
-    r = folmi.design(plant, 0)
+    r = folmi.design(plant, 0, method="paper")
     assert r.status == "feasible" and r.verdict == "certified"
     plant2 = IntervalPlant(1.4, plant.A, plant.B, np.eye(2))
     assert PaperLMI(plant2, 1).lmi.shape == (6, 6)
-    assert folmi.design(plant2, 1).verdict == "certified"
+    assert folmi.design(plant2, 1, method="paper").verdict == "certified"
 
 
 # --- bad input --------------------------------------------------------------------------
@@ -275,10 +275,11 @@ def test_solver_failure_is_solver_error_exit_4(monkeypatch, capsys, tmp_path):
         raise cp.error.SolverError("simulated failure")
 
     monkeypatch.setattr(cp.Problem, "solve", boom)
-    r = folmi.design(example(1), 1)
+    r = folmi.design(example(1), 1, method="paper")
     assert r.status == "solver_error" and r.controller is None and r.exit_code == 4
     out = tmp_path / "r.json"
-    code = main(["design", str(EX / "paper-example-1.toml"), "--order", "1", "--json", str(out)])
+    code = main(["design", str(EX / "paper-example-1.toml"), "--order", "1", "--method", "paper",
+                 "--json", str(out)])
     assert code == 4
     import json
 
@@ -287,7 +288,8 @@ def test_solver_failure_is_solver_error_exit_4(monkeypatch, capsys, tmp_path):
 
 def test_cli_design_json_and_controller_file(tmp_path, capsys):
     out, ctrl = tmp_path / "d.json", tmp_path / "c.toml"
-    code = main(["design", str(EX / "paper-example-1.toml"), "--order", "1", "--json", str(out),
+    code = main(["design", str(EX / "paper-example-1.toml"), "--order", "1", "--method", "paper",
+                 "--json", str(out),
                  "--controller-out", str(ctrl), "--samples", "1000"])
     assert code == 0
     import json
@@ -305,7 +307,8 @@ def test_cli_design_json_and_controller_file(tmp_path, capsys):
 
 def test_cli_design_orders_table(tmp_path, capsys):
     out = tmp_path / "d.json"
-    code = main(["design", str(EX / "paper-example-2.toml"), "--orders", "0-1", "--json",
+    code = main(["design", str(EX / "paper-example-2.toml"), "--orders", "0-1", "--method",
+                 "paper", "--json",
                  str(out), "--samples", "500", "--controller-out", str(tmp_path / "k.toml")])
     import json
 

@@ -27,7 +27,9 @@ def register(sub) -> None:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--order", type=str, help="controller order n_c >= 0")
     g.add_argument("--orders", type=str, help="several orders, e.g. 0-3 or 0,2")
-    p.add_argument("--method", default="paper", help="synthesis method (default paper)")
+    p.add_argument("--method", default="auto",
+                   help="synthesis method: auto (default: the cheapest certified), paper, exact, "
+                        "scaled, vertex, iterative")
     p.add_argument("--margin", type=float, default=None,
                    help="LMI margin: the LMI is required to be <= -margin*I (default 1e-3)")
     p.add_argument("--controller-out", metavar="FILE",

@@ -32,7 +32,7 @@ register_method("exact", lambda plant, order, **kw: design_paper(plant, order, e
 def design(
     plant: IntervalPlant,
     order: int,
-    method: str = "paper",
+    method: str = "auto",
     solver: str = "CLARABEL",
     samples: int = DEFAULT_SAMPLES,
     seed: int | None = 0,
