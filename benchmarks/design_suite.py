@@ -7,6 +7,11 @@ verifies), then an independent re-verification of every certified controller wit
 samples and seed (a refuted certificate would be a bug).  Prints a Markdown table.
 
     python benchmarks/design_suite.py [--plants 40] [--methods paper,...,auto] [--out FILE]
+                                      [--nominal-check]
+
+``--nominal-check``: for every plant and order that ``auto`` leaves uncertified, run
+``auto`` on the nominal plant (radii 0) too: if even that fails, no controller of that
+order was found for the plant without uncertainty (likely none exists).
 """
 
 from __future__ import annotations
@@ -60,12 +65,16 @@ def plants(count: int) -> list[IntervalPlant]:
     return out + [random_plant(1000 + s) for s in range(count)]
 
 
-def run(count: int, methods: list[str], orders: list[int], out) -> None:
+def run(count: int, methods: list[str], orders: list[int], out, nominal_check: bool = False,
+        command: str = "") -> None:
     rows: dict[tuple[str, int], list[tuple[str, float]]] = {}
     refuted: list[str] = []
     ps = plants(count)
     print(f"# design suite: {len(ps)} plants, methods {', '.join(methods)}, orders {orders}",
           file=out, flush=True)
+    if command:
+        print(f"\nProduced by `{command}`.", file=out)
+    uncertified: list[tuple[IntervalPlant, int]] = []
     print("\n| plant | n | l | m | alpha | k | n_c | " + " | ".join(methods) + " |", file=out)
     print("|---" * (7 + len(methods)) + "|", file=out, flush=True)
     for p in ps:
@@ -86,6 +95,8 @@ def run(count: int, methods: list[str], orders: list[int], out) -> None:
                         refuted.append(f"{p.name} n_c={nc} {meth}: {again.verdict}")
                         verdict = f"REFUTED ({again.verdict})"
                 rows.setdefault((meth, nc), []).append((verdict, dt))
+                if meth == "auto" and verdict != "certified":
+                    uncertified.append((p, nc))
                 sel = r.extra.get("selected_method") if r is not None else None
                 cells.append(f"{verdict}{' (' + sel + ')' if sel else ''} {dt:.1f}s")
             print(f"| {p.name} | {p.n} | {p.l} | {p.m} | {p.alpha:.2f} | "
@@ -105,6 +116,20 @@ def run(count: int, methods: list[str], orders: list[int], out) -> None:
         print(f"| {meth} | " + " | ".join(str(c) for c in counts)
               + f" | {bad} | {statistics.median(times):.2f} | {max(times):.2f} |", file=out)
     print(f"\nrefuted certificates: {refuted or 'none'}", file=out, flush=True)
+    if nominal_check and uncertified:
+        found = []
+        for p, nc in uncertified:
+            A0, B0 = p.nominal()
+            nom = IntervalPlant(p.alpha, IntervalMatrix.certain(A0), IntervalMatrix.certain(B0),
+                                p.C, p.name)
+            r = folmi.design(nom, nc, method="auto", samples=0)
+            if r.verdict == "certified":
+                found.append(f"{p.name} n_c={nc}")
+        print(f"\nnominal check: of the {len(uncertified)} plant/order pairs that auto left "
+              f"uncertified, {len(found)} have a certified controller for the nominal plant "
+              f"(radii 0): {', '.join(found) or 'none'}; for the other "
+              f"{len(uncertified) - len(found)} no controller of that order was found even "
+              "without uncertainty.", file=out, flush=True)
 
 
 def main() -> None:
@@ -113,14 +138,17 @@ def main() -> None:
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--orders", default="0,1")
     ap.add_argument("--out", help="also write the table to this file")
+    ap.add_argument("--nominal-check", action="store_true",
+                    help="re-run auto on the nominal plant of every uncertified pair")
     args = ap.parse_args()
     methods = [m for m in args.methods.split(",") if m]
     orders = [int(o) for o in args.orders.split(",")]
+    command = "python benchmarks/design_suite.py " + " ".join(sys.argv[1:])
     if args.out:
         with open(args.out, "w") as fh:
-            run(args.plants, methods, orders, _Tee(fh))
+            run(args.plants, methods, orders, _Tee(fh), args.nominal_check, command)
     else:
-        run(args.plants, methods, orders, sys.stdout)
+        run(args.plants, methods, orders, sys.stdout, args.nominal_check, command)
 
 
 class _Tee:

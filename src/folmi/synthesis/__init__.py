@@ -55,16 +55,13 @@ def design(
     result.seconds = time.perf_counter() - t0
     return result
 
+# issue 4: certified synthesis beyond the paper (imported last: they use the registry)
+from .auto import design_auto  # noqa: E402
+from .iterative import design_iterative  # noqa: E402
 from .scaled import design_scaled  # noqa: E402
 from .vertex import design_vertex  # noqa: E402
 
-register_method("vertex", design_vertex)
 register_method("scaled", design_scaled)
-
-from .iterative import design_iterative  # noqa: E402
-
+register_method("vertex", design_vertex)
 register_method("iterative", design_iterative)
-
-from .auto import design_auto  # noqa: E402
-
 register_method("auto", design_auto)
