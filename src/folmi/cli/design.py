@@ -32,6 +32,11 @@ def register(sub) -> None:
                         "scaled, vertex, iterative")
     p.add_argument("--margin", type=float, default=None,
                    help="LMI margin: the LMI is required to be <= -margin*I (default 1e-3)")
+    p.add_argument("--stability-margin", type=float, default=None, metavar="DELTA",
+                   help="required margin δ (rad): |arg λ| > απ/2 + δ on the whole family "
+                        "(methods auto, vertex, scaled, iterative)")
+    p.add_argument("--gain-bound", type=float, default=None, metavar="G",
+                   help="bound on the controller's gain norm ‖[[D_C, C_C], [B_C, A_C]]‖₂")
     p.add_argument("--controller-out", metavar="FILE",
                    help="write the controller file (with --orders: FILE-ncN.toml per order)")
     add_verify_options(p)
@@ -120,6 +125,16 @@ def run(args) -> int:
         if not args.margin > 0:
             raise InputError("--margin", "", f"must be > 0, got {args.margin}")
         options["margin"] = args.margin
+    for opt, key in (("--stability-margin", "stability_margin"), ("--gain-bound", "gain_bound")):
+        value = getattr(args, key)
+        if value is None:
+            continue
+        if args.method in ("paper", "exact"):
+            raise InputError(opt, "", f"is not supported by --method {args.method}")
+        if not (value > 0 if key == "gain_bound" else value >= 0) or value != value:
+            raise InputError(opt, "", f"must be {'> 0' if key == 'gain_bound' else '>= 0'}, "
+                             f"got {value}")
+        options[key] = value
     if args.method not in ("paper", "exact"):
         options["progress"] = None if args.quiet else (
             lambda msg: print(f"folmi design: {msg}", file=sys.stderr, flush=True))

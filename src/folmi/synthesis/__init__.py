@@ -7,6 +7,7 @@ and the controller alone).
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Callable
 
@@ -48,7 +49,13 @@ def design(
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; available: {', '.join(METHODS)}")
     t0 = time.perf_counter()
-    result = METHODS[method](plant, order, solver=solver, **options)
+    func = METHODS[method]
+    accepted = inspect.signature(func).parameters
+    shared = {"samples": samples, "seed": seed, "vertex_limit": vertex_limit}
+    for key, value in shared.items():  # methods that verify or enumerate get the same settings
+        if key in accepted and key not in options:
+            options[key] = value
+    result = func(plant, order, solver=solver, **options)
     if result.controller is not None and result.verification is None:
         result.verification = verify(plant, result.controller, samples=samples, seed=seed,
                                      vertex_limit=vertex_limit, solver=solver)
