@@ -102,14 +102,16 @@ def positivity_matrix(X: np.ndarray) -> np.ndarray:
 
 
 def max_eigs(Ls: np.ndarray, chunk: int = 8192) -> np.ndarray:
-    """Largest eigenvalue of each symmetric matrix of a stack, computed in chunks."""
+    """Largest eigenvalue of the symmetric part of each matrix of a stack (K,), in chunks."""
     out = np.empty(Ls.shape[0])
     for sl in iter_chunks(Ls.shape[0], chunk):
-        out[sl] = np.linalg.eigvalsh(Ls[sl])[:, -1]
+        L = Ls[sl]
+        out[sl] = np.linalg.eigvalsh((L + np.swapaxes(L, -1, -2)) / 2)[:, -1]
     return out
 
 
-def _sym(E):
+def sym(E):
+    """(E + Eᵀ) / 2, for numpy arrays and CVXPY expressions."""
     return (E + E.T) / 2
 
 
@@ -171,14 +173,25 @@ class Certificate:
         return d
 
 
-def _solve(problem: cp.Problem, solver: str) -> str:
+def solve_problem(problem: cp.Problem, solver: str) -> tuple[str, float, float]:
+    """Solve; return (solver status or 'solver_error: ...', compile s, solve s).
+
+    Solver warnings are silenced: whatever comes back is re-checked with numpy.
+    """
     try:
-        with warnings.catch_warnings():  # inaccuracy is caught by the numpy re-check
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             problem.solve(solver=solver)
-        return str(problem.status)
-    except cp.error.SolverError as exc:  # the caller re-checks whatever came back
-        return f"solver_error: {exc}".splitlines()[0]
+        status = str(problem.status)
+    except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
+        status = "solver_error: " + (str(exc).splitlines() or [type(exc).__name__])[0]
+    comp = float(getattr(problem, "compilation_time", None) or 0.0)
+    solve = float(getattr(problem, "_solve_time", None) or 0.0)
+    return status, comp, solve
+
+
+def _solve(problem: cp.Problem, solver: str) -> str:
+    return solve_problem(problem, solver)[0]
 
 
 def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
@@ -187,10 +200,10 @@ def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
     V = _LyapunovVariables(N, alpha)
     t = cp.Variable()
     cons = list(V.constraints)
-    cons.append(_sym(V.pos) >> t * np.eye(V.pos.shape[0]))
+    cons.append(sym(V.pos) >> t * np.eye(V.pos.shape[0]))
     for A in As:
         L = V.lmi(A)
-        cons.append(_sym(L) << -t * np.eye(L.shape[0]))
+        cons.append(sym(L) << -t * np.eye(L.shape[0]))
     cons.append(t <= 1)
     prob = cp.Problem(cp.Maximize(t), cons)
     status = _solve(prob, solver)
@@ -305,8 +318,8 @@ def norm_bound_certificate(A0, M, R, alpha: float, solver: str = "CLARABEL") -> 
     Lam = cp.diag(lam)
     big = cp.bmat([[L0 + Mx @ Lam @ Mx.T, Y.T], [Y, -Lam]])
     cons = list(V.constraints) + [
-        _sym(V.pos) >> t * np.eye(V.pos.shape[0]),
-        _sym(big) << -t * np.eye(big.shape[0]),
+        sym(V.pos) >> t * np.eye(V.pos.shape[0]),
+        sym(big) << -t * np.eye(big.shape[0]),
         lam >= 0,
         t <= 1,
     ]
@@ -317,7 +330,7 @@ def norm_bound_certificate(A0, M, R, alpha: float, solver: str = "CLARABEL") -> 
         mx, mp = np.inf, -np.inf
     else:
         big_np = norm_bound_matrix(A0, M, R, X, np.asarray(lam.value), alpha)
-        mx = float(np.linalg.eigvalsh(_sym(big_np))[-1])
+        mx = float(np.linalg.eigvalsh(sym(big_np))[-1])
         mp = float(np.linalg.eigvalsh(positivity_matrix(X))[0])
         tl = CERT_TOL * float(np.abs(big_np).sum())
         tp = CERT_TOL * float(np.abs(X).sum())

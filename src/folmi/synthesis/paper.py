@@ -26,21 +26,16 @@ D_C = Y N⁻¹, B_C = Z N⁻¹ exact (errata remedy 1).
 from __future__ import annotations
 
 import time
-import warnings
 
 import cvxpy as cp
 import numpy as np
 
 from ..models import Controller, IntervalPlant
-from ..stability import check_solver, sector_angle
+from ..stability import check_solver, sector_angle, solve_problem, sym
 from ..uncertainty import decompose
 from .result import DesignResult, lmi_status
 
-__all__ = ["PaperLMI", "design_paper", "output_matrix_warnings"]
-
-
-def _sym(E):
-    return (E + E.T) / 2
+__all__ = ["PaperLMI", "design_paper", "output_matrix_warnings", "solve_problem"]
 
 
 class _Lyap:
@@ -245,20 +240,6 @@ def validate_order(order) -> int:
     return int(order)
 
 
-def solve_problem(problem: cp.Problem, solver: str) -> tuple[str, float, float]:
-    """Solve; return (solver status or 'solver_error: ...', compile s, solve s)."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            problem.solve(solver=solver)
-        status = str(problem.status)
-    except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
-        status = "solver_error: " + (str(exc).splitlines() or [type(exc).__name__])[0]
-    comp = float(getattr(problem, "compilation_time", None) or 0.0)
-    solve = float(getattr(problem, "_solve_time", None) or 0.0)
-    return status, comp, solve
-
-
 def design_paper(
     plant: IntervalPlant,
     order: int,
@@ -281,9 +262,9 @@ def design_paper(
     solved = lmi.lmi_compressed if compressed else lmi.lmi
     size = solved.shape[0]
     cons = list(lmi.constraints)
-    cons.append(_sym(solved) << -margin * np.eye(size))
+    cons.append(sym(solved) << -margin * np.eye(size))
     for p in lmi.positivity():
-        cons.append(_sym(p) >> np.eye(p.shape[0]))  # normalisation P ≽ I
+        cons.append(sym(p) >> np.eye(p.shape[0]))  # normalisation P ≽ I
     if lmi.eta is not None:
         cons.append(lmi.eta >= margin)
     if objective == "trace":

@@ -23,8 +23,14 @@ from collections.abc import Callable
 import cvxpy as cp
 import numpy as np
 
-from ..models import Controller, IntervalPlant, iter_chunks
-from ..stability import DEFAULT_VERTEX_LIMIT, check_solver, matignon_margins, sector_angle
+from ..models import Controller, IntervalPlant
+from ..stability import (
+    DEFAULT_VERTEX_LIMIT,
+    check_solver,
+    matignon_margins,
+    max_eigs,
+    sector_angle,
+)
 from .paper import PaperLMI, output_matrix_warnings, solve_problem, validate_order
 from .result import DesignResult, lmi_status
 
@@ -148,13 +154,7 @@ def check_vertex_count(plant: IntervalPlant, vertex_limit: int, method: str) -> 
             f"vertex_limit = {vertex_limit}; use method 'scaled' or 'iterative' instead")
 
 
-def max_eigs_sym(L: np.ndarray) -> np.ndarray:
-    """Largest eigenvalue of the symmetric part of each matrix of a stack."""
-    out = np.empty(L.shape[0])
-    for sl in iter_chunks(L.shape[0], 8192):
-        Ls = L[sl]
-        out[sl] = np.linalg.eigvalsh((Ls + np.swapaxes(Ls, -1, -2)) / 2)[:, -1]
-    return out
+max_eigs_sym = max_eigs  # largest eigenvalue of the symmetric part, per matrix
 
 
 def gain_constraints(lmi: PaperLMI, plant: IntervalPlant, alpha: float,
