@@ -190,9 +190,6 @@ def solve_problem(problem: cp.Problem, solver: str) -> tuple[str, float, float]:
     return status, comp, solve
 
 
-def _solve(problem: cp.Problem, solver: str) -> str:
-    return solve_problem(problem, solver)[0]
-
 
 def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
     """max t s.t. L(A_v, X) ≼ −tI for all A_v, X ≽ tI, trace X = N; returns (X, status)."""
@@ -206,7 +203,7 @@ def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
         cons.append(sym(L) << -t * np.eye(L.shape[0]))
     cons.append(t <= 1)
     prob = cp.Problem(cp.Maximize(t), cons)
-    status = _solve(prob, solver)
+    status = solve_problem(prob, solver)[0]
     X = V.value() if V.XR.value is not None else None
     return X, status
 
@@ -324,7 +321,7 @@ def norm_bound_certificate(A0, M, R, alpha: float, solver: str = "CLARABEL") -> 
         t <= 1,
     ]
     prob = cp.Problem(cp.Maximize(t), cons)
-    status = _solve(prob, solver)
+    status = solve_problem(prob, solver)[0]
     X = V.value() if V.XR.value is not None else None
     if X is None or lam.value is None:
         mx, mp = np.inf, -np.inf

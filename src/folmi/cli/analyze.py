@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+from ..io import load_plant
 from ..stability import verify
 from .common import (
     add_verify_options,
     check_verify_options,
     describe_plant,
     print_verification,
-    read_plant,
     result_json,
     write_json,
 )
@@ -23,7 +23,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_verify_options(args)
-    plant = read_plant(args.plant)
+    plant = load_plant(args.plant)
     v = verify(plant, None, samples=args.samples, seed=args.seed,
                vertex_limit=args.vertex_limit, solver=args.solver)
     print(f"folmi analyze: {args.plant} (open loop)")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import InputError, load_controller, load_plant, write_json_atomic
-from ..models import Controller, IntervalPlant
+from ..io import InputError, write_json_atomic
+from ..models import IntervalPlant
 from ..stability import DEFAULT_SAMPLES, DEFAULT_VERTEX_LIMIT, Verification, check_solver
 
 
@@ -46,14 +46,6 @@ def check_output(path: str | None, option: str) -> None:
         raise InputError(option, "", f"folder {str(parent)!r} does not exist")
     if Path(path).is_dir():
         raise InputError(option, "", f"{path!r} is a folder")
-
-
-def read_plant(path: str) -> IntervalPlant:
-    return load_plant(path)
-
-
-def read_controller(path: str, plant: IntervalPlant) -> Controller:
-    return load_controller(path, plant)
 
 
 def plant_json(plant: IntervalPlant) -> dict:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..io import InputError, dump_controller_toml, write_text_atomic
+from ..io import InputError, dump_controller_toml, load_plant, write_text_atomic
 from ..synthesis import METHODS, DesignResult, design
 from .common import (
     add_verify_options,
@@ -15,7 +15,6 @@ from .common import (
     fmt,
     format_matrix,
     print_verification,
-    read_plant,
     result_json,
     write_json,
 )
@@ -119,7 +118,7 @@ def run(args) -> int:
         raise InputError("--method", "", f"unknown method {args.method!r}; available: "
                          f"{', '.join(METHODS)}")
     check_output(args.controller_out, "--controller-out")
-    plant = read_plant(args.plant)
+    plant = load_plant(args.plant)
     options = {}
     if args.margin is not None:
         if not args.margin > 0:

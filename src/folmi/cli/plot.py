@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import InputError
+from ..io import InputError, load_controller, load_plant
 from ..plotting import FIGURE_FORMATS
 from ..stability import DEFAULT_VERTEX_LIMIT
-from .common import check_output, read_controller, read_plant
+from .common import check_output
 
 
 def _add_output_options(p: argparse.ArgumentParser) -> None:
@@ -102,8 +102,8 @@ def run_eigenvalues(args) -> int:
     _check_common(args)
     if args.vertex_limit < 1:
         raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
-    plant = read_plant(args.plant)
-    ctrl = read_controller(args.controller, plant) if args.controller else None
+    plant = load_plant(args.plant)
+    ctrl = load_controller(args.controller, plant) if args.controller else None
     if ctrl is None and args.no_open_loop:
         raise InputError("--no-open-loop", "", "needs a controller file")
     try:
@@ -126,8 +126,8 @@ def run_response(args) -> int:
         raise InputError("--t-final", "", f"must be a finite number > 0, got {args.t_final}")
     if args.steps < 1:
         raise InputError("--steps", "", f"must be >= 1, got {args.steps}")
-    plant = read_plant(args.plant)
-    ctrls = [read_controller(path, plant) for path in args.controllers]
+    plant = load_plant(args.plant)
+    ctrls = [load_controller(path, plant) for path in args.controllers]
     x0 = parse_vector(args.x0, "--x0", plant.n)
     dx0 = parse_vector(args.dx0, "--dx0", plant.n)
     if dx0 is not None and plant.alpha <= 1 and np.any(dx0 != 0):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..io import load_controller, load_plant
 from ..stability import verify
 from .common import (
     add_verify_options,
@@ -9,8 +10,6 @@ from .common import (
     describe_plant,
     format_matrix,
     print_verification,
-    read_controller,
-    read_plant,
     result_json,
     write_json,
 )
@@ -26,8 +25,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_verify_options(args)
-    plant = read_plant(args.plant)
-    ctrl = read_controller(args.controller, plant)
+    plant = load_plant(args.plant)
+    ctrl = load_controller(args.controller, plant)
     v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
                vertex_limit=args.vertex_limit, solver=args.solver)
     print(f"folmi verify: {args.controller} on {args.plant}")

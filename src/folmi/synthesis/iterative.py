@@ -39,6 +39,7 @@ from ..stability import (
     DEFAULT_VERTEX_LIMIT,
     check_solver,
     lmi_matrices,
+    max_eigs,
     norm_bound_matrix,
     positivity_matrix,
     q_matrix,
@@ -53,7 +54,6 @@ from .vertex import (
     controller_from_matrix,
     controller_matrix,
     finish_controller,
-    max_eigs_sym,
     pad_controller,
     sector_np,
     shifted_plant,
@@ -362,10 +362,10 @@ def _max_t(
             break
         F = f(zv, None)  # numpy re-check over all members
         if tmask is not None:
-            per = max_eigs_sym(F + tv * np.diag(tmask))
+            per = max_eigs(F + tv * np.diag(tmask))
             viol = per
         else:
-            per = max_eigs_sym(F)
+            per = max_eigs(F)
             viol = per + tv
         sc = -float(per.max()) if score is None else score(zv)
         if sc > best_t:
@@ -505,7 +505,7 @@ class _Problem:
 
     def true_t(self, K: np.ndarray, X: np.ndarray) -> float:
         """−max over all vertices of λ_max L(A_cl,v(K), X), numpy (vertex mode)."""
-        return -float(max_eigs_sym(self.lmi(K, X, None, None)).max())
+        return -float(max_eigs(self.lmi(K, X, None, None)).max())
 
     def joint_step(self, K0: np.ndarray, X0: np.ndarray, bound: float):
         """One convex inner approximation step in (K, X) jointly (vertex mode).

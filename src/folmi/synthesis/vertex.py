@@ -154,7 +154,6 @@ def check_vertex_count(plant: IntervalPlant, vertex_limit: int, method: str) -> 
             f"vertex_limit = {vertex_limit}; use method 'scaled' or 'iterative' instead")
 
 
-max_eigs_sym = max_eigs  # largest eigenvalue of the symmetric part, per matrix
 
 
 def gain_constraints(lmi: PaperLMI, plant: IntervalPlant, alpha: float,
@@ -295,7 +294,7 @@ def design_vertex(
         if lmi.S.X.value is None or status.startswith("solver_error"):
             per = None
             break
-        per = max_eigs_sym(sector_np(_products(lmi, Ah, Bh), alpha))  # numpy re-check
+        per = max_eigs(sector_np(_products(lmi, Ah, Bh), alpha))  # numpy re-check
         worst = float(per.max())
         if progress:
             progress(f"vertex: round {rounds}, {len(active)} of {len(per)} vertices active, "
