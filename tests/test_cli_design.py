@@ -16,8 +16,8 @@ P1 = str(EX / "paper-example-1.toml")
 
 
 @pytest.mark.parametrize("args", [
-    ["--method", "paper", "--stability-margin", "0.1"],
-    ["--method", "exact", "--gain-bound", "5"],
+    ["--method", "paper", "--stability-margin", "nan"],
+    ["--method", "exact", "--gain-bound", "-5"],
     ["--stability-margin", "-0.1"],
     ["--gain-bound", "0"],
     ["--gain-bound", "nan"],

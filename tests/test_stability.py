@@ -11,15 +11,10 @@ from scipy.linalg import solve_continuous_lyapunov
 
 import folmi
 from folmi import Controller, IntervalMatrix, IntervalPlant, closed_loop_batch, verify
-from folmi.stability import (
-    lmi_matrices,
-    lyapunov_test,
-    matignon_margin,
-    matignon_margins,
-    norm_bound_certificate,
-    positivity_matrix,
-    vertex_certificate,
-)
+from folmi.certificates import lyapunov_test, norm_bound_certificate, vertex_certificate
+from folmi.cli.common import verdict_exit_code
+from folmi.lmi import lmi_matrices, positivity_matrix
+from folmi.stability import matignon_margin, matignon_margins
 from folmi.uncertainty import closed_loop_factors
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -201,7 +196,7 @@ def test_paper_controllers(t, nc, verdict):
     assert v.vertices_checked == v.vertex_count == 2 ** plant.uncertain_entries
     assert v.samples_checked == 10_000
     if verdict == "certified":
-        assert v.exit_code == 0 and v.counterexample is None
+        assert verdict_exit_code(v.verdict) == 0 and v.counterexample is None
         assert v.worst_vertex_margin > 0.1 and v.worst_sample_margin > 0.1
         assert v.certificate.kind == "vertex-lmi" and v.certificate.max_eig < 0
         # re-check the common matrix at every vertex and at random interior members
@@ -212,7 +207,7 @@ def test_paper_controllers(t, nc, verdict):
         assert max_eig_at(closed_loop_batch(As, Bs, plant.C, ctrl), v.certificate.P,
                           plant.alpha).max() < 0
     else:
-        assert v.exit_code == 1
+        assert verdict_exit_code(v.verdict) == 1
         assert v.worst_vertex_margin < 0 and v.worst_sample_margin < 0  # also inside
         assert v.worst_kind.startswith("vertex")
         check_counterexample(plant, ctrl, v)
@@ -267,7 +262,7 @@ def test_norm_bound_path_on_example1_nc0():
     assert v.vertices_checked == 0 and v.worst_vertex_margin is None
     assert v.certificate.kind == "norm-bound-lmi"
     assert not v.certificate.holds and v.certificate.max_eig == pytest.approx(0.0402, abs=2e-3)
-    assert v.verdict == "inconclusive" and v.exit_code == 3 and v.counterexample is None
+    assert v.verdict == "inconclusive" and verdict_exit_code(v.verdict) == 3 and v.counterexample is None
     assert verify(plant, ctrl, samples=0).verdict == "certified"
 
 

@@ -13,19 +13,14 @@ import pytest
 
 import folmi
 from folmi.models import Controller, IntervalMatrix, IntervalPlant, closed_loop_batch
-from folmi.stability import lmi_matrices, matignon_margins, q_matrix
+from folmi.lmi import q_matrix, sector
+from folmi.models import augmented
+from folmi.stability import matignon_margins
 from folmi.synthesis import METHODS
 from folmi.synthesis.auto import design_auto
+from folmi.synthesis.common import design_alpha
 from folmi.synthesis.iterative import design_iterative, surrogates
-from folmi.synthesis.vertex import (
-    controller_from_matrix,
-    controller_matrix,
-    design_alpha,
-    design_vertex,
-    gain_norm,
-    pad_controller,
-    sector_np,
-)
+from folmi.synthesis.vertex import design_vertex
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 ONE_SHOT = ("paper", "exact", "scaled", "vertex")
@@ -66,34 +61,31 @@ def recheck(plant: IntervalPlant, result) -> folmi.Verification:
 
 
 # ------------------------------------------------------------ helpers and conventions
-def test_registered():
-    for name in ("vertex", "scaled", "iterative", "auto"):
-        assert name in METHODS
-
-
-def test_sector_np_matches_stability_convention():
-    rng = np.random.default_rng(1)
-    A = rng.normal(size=(3, 4, 4))
-    for alpha in (0.6, 1.0, 1.4):
-        X = rng.normal(size=(4, 4))
-        X = X @ X.T + np.eye(4)
-        if alpha < 1:
-            Y = rng.normal(size=(4, 4))
-            X = X + 1j * (Y - Y.T) * 0.1
-        W = A @ q_matrix(X, alpha)
-        assert np.allclose(sector_np(W, alpha), lmi_matrices(A, X, alpha))
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_unknown_option_is_a_type_error_for_every_method(method):
+    """A misspelled option fails at once, naming it, whatever the method."""
+    with pytest.raises(TypeError, match="stabilty_margin"):
+        folmi.design(scalar(0.5), 0, method=method, stabilty_margin=0.1)
+    with pytest.raises(TypeError, match="nonsense_option"):
+        folmi.design(scalar(0.5), 0, method=method, nonsense_option=3)
 
 
 def test_controller_matrix_roundtrip_and_closed_loop():
     rng = np.random.default_rng(2)
     c = Controller(rng.normal(size=(2, 2)), rng.normal(size=(2, 1)), rng.normal(size=(1, 2)),
                    rng.normal(size=(1, 1)))
-    K = controller_matrix(c)
+    K = c.matrix()
     assert K.shape == (3, 3)
-    c2 = controller_from_matrix(K, 1, 1)
+    c2 = Controller.from_matrix(K, 1, 1)
     for name in ("A_C", "B_C", "C_C", "D_C"):
         assert np.array_equal(getattr(c, name), getattr(c2, name))
-    assert gain_norm(c) == pytest.approx(np.linalg.norm(K, 2))
+    assert c2 == c and hash(c2) == hash(c)
+    assert c.gain_norm() == pytest.approx(np.linalg.norm(K, 2))
+    p = folmi.IntervalPlant(0.5, folmi.IntervalMatrix(np.zeros((2, 2)), np.ones((2, 2))),
+                            folmi.IntervalMatrix.certain(np.ones((2, 1))), np.ones((1, 2)))
+    Ah, Bh, Ch = augmented(rng.normal(size=(5, 2, 2)), rng.normal(size=(5, 2, 1)), p.C, 2)
+    As, Bs = Ah[:, :2, :2], Bh[:, :2, :1]
+    assert np.allclose(Ah + Bh @ K @ Ch, closed_loop_batch(As, Bs, p.C, c))  # eq. (20)
 
 
 def test_pad_controller_keeps_margins():
@@ -101,12 +93,12 @@ def test_pad_controller_keeps_margins():
     c = folmi.load_controller(EXAMPLES / "paper-table-2-nc1.toml", p)
     Av, Bv = p.vertices()
     m1 = matignon_margins(closed_loop_batch(Av, Bv, p.C, c), p.alpha)
-    c3 = pad_controller(c, 3, pole=-2.0)
+    c3 = c.padded(3, pole=-2.0)
     assert c3.order == 3
     m3 = matignon_margins(closed_loop_batch(Av, Bv, p.C, c3), p.alpha)
     assert np.allclose(np.minimum(m1, np.pi - p.alpha * np.pi / 2), m3)
     with pytest.raises(ValueError):
-        pad_controller(c3, 1)
+        c3.padded(1)
 
 
 def test_design_alpha_margin_conversion():
@@ -147,10 +139,10 @@ def test_scalar_gain_bound(alpha):
         r = folmi.design(p, 0, method=method, gain_bound=3.0, samples=500)
         assert r.verdict != "certified"
     r = design_auto(p, 0, gain_bound=3.0, samples=500)
-    assert all(a["verdict"] != "certified" or a.get("note") == "gain bound exceeded"
+    assert all(a.verdict != "certified" or a.note == "gain bound exceeded"
                for a in r.attempts)
     assert r.verdict != "certified"  # nothing within the bound, so no certificate claimed
-    assert r.controller is None or gain_norm(r.controller) <= 3.0 * (1 + 1e-6)
+    assert r.controller is None or r.controller.gain_norm() <= 3.0 * (1 + 1e-6)
     for method in ("scaled", "vertex", "iterative", "auto"):  # |k| <= 6 leaves (−6, −4)
         r = folmi.design(p, 0, method=method, gain_bound=6.0, samples=500)
         recheck(p, r)
@@ -170,7 +162,7 @@ def test_scalar_iterative_norm_bound_mode():
     """More vertices than vertex_limit: the iteration uses the norm bound (as verify)."""
     p = scalar(1.5)
     r = design_iterative(p, 0, vertex_limit=1, one_shot=())
-    assert r.extra["mode"] == "norm-bound"
+    assert r.details["mode"] == "norm-bound"
     assert r.status == "feasible" and r.lmi_residual < 0
     v = folmi.verify(p, r.controller, vertex_limit=1, seed=5)
     assert v.verdict == "certified" and v.certificate.kind == "norm-bound-lmi"
@@ -189,18 +181,18 @@ def test_full_state_output(alpha):
     recheck(p, r)
 
 
-@pytest.mark.parametrize("method", ["auto", "iterative", "vertex", "scaled"])
+@pytest.mark.parametrize("method", ["auto", "iterative", "vertex", "scaled", "paper", "exact"])
 def test_stability_margin_crossing_one(method):
     """α = 0.9, δ = 0.3 rad: the design sector is α' = 1.09 (Lemma 3, not Lemma 2)."""
     p, delta = harmonic(0.9), 0.3
     r = folmi.design(p, 0, method=method, stability_margin=delta, samples=500)
-    assert r.extra["alpha_design"] == pytest.approx(0.9 + 2 * delta / np.pi)
+    assert r.alpha_design == pytest.approx(0.9 + 2 * delta / np.pi)
     again = recheck(p, r)
     assert again.worst_margin >= delta - 1e-9
     shifted = IntervalPlant(0.9 + 2 * delta / np.pi, p.A, p.B, p.C)
     assert folmi.verify(shifted, r.controller, samples=500, seed=3).verdict == "certified"
     if method == "auto":
-        assert r.extra["margin_verdict"] == "certified"
+        assert r.margin_verdict == "certified"
 
 
 # ------------------------------------------------------------ no controller exists
@@ -209,8 +201,8 @@ def test_stability_margin_crossing_one(method):
 def test_unstabilisable_plant_never_certified(reachable, order):
     p = unobservable(reachable)
     r = design_auto(p, order, samples=500, time_limit=10)
-    assert [a["method"] for a in r.attempts] == list(ALL[:-1])  # every method was tried
-    assert all(a["verdict"] != "certified" for a in r.attempts), r.attempts
+    assert [a.method for a in r.attempts] == list(ALL[:-1])  # every method was tried
+    assert all(a.verdict != "certified" for a in r.attempts), r.attempts
     assert r.verdict in (None, "violated", "inconclusive")
     assert r.warnings
     if r.controller is not None:
@@ -222,9 +214,10 @@ def test_unstabilisable_plant_never_certified(reachable, order):
 def test_vertex_refuses_too_many_vertices():
     with pytest.raises(ValueError, match="vertex_limit"):
         design_vertex(example(1), 0, vertex_limit=16)
-    r = design_auto(scalar(0.5), 0, vertex_limit=2, samples=200)
-    assert any(a["method"] == "vertex" and a["status"] == "skipped" for a in r.attempts) or \
-        r.extra["selected_method"] in ("paper", "exact", "scaled")
+    r = design_auto(scalar(0.5), 0, vertex_limit=2, samples=200,
+                    methods=("vertex", "iterative"))  # 4 vertices > 2: vertex is skipped
+    assert (r.attempts[0].method, r.attempts[0].status) == ("vertex", "skipped")
+    assert r.selected_method == "iterative" and r.verdict == "certified"
 
 
 # ------------------------------------------------------------ the paper's examples
@@ -243,18 +236,18 @@ def test_examples_certified_by_auto(auto_results, ex, nc):
     p, r = auto_results[ex, nc]
     again = recheck(p, r)
     assert r.controller.order == nc
-    assert r.attempts and r.attempts[-1]["verdict"] == "certified"
-    assert r.attempts[-1]["method"] == r.extra["selected_method"]
+    assert r.attempts and r.attempts[-1].verdict == "certified"
+    assert r.attempts[-1].method == r.selected_method
     assert again.worst_vertex_margin > 0 and again.vertices_checked == p.vertex_count
     if ex == 2:  # the paper's own controllers are violated; ours are not
-        assert r.extra["selected_method"] == "iterative"
+        assert r.selected_method == "iterative"
         assert again.worst_vertex_margin > 0.3
 
 
 def test_iterative_from_given_controller_stops_when_certified(auto_results):
     p, r = auto_results[2, 1]
     r2 = design_iterative(p, 1, initial=r.controller, search=False, one_shot=())
-    assert r2.extra["iterations"] == 0 and r2.extra["start"] == "start 0"  # P-step only
+    assert r2.details["iterations"] == 0 and r2.details["start"] == "start 0"  # P-step only
     assert r2.status == "feasible" and r2.lmi_residual < 0
     r3 = design_iterative(p, 2, initial=r.controller, search=False, one_shot=())  # padded
     assert r3.controller.order == 2 and r3.status == "feasible"
@@ -264,7 +257,7 @@ def test_iterative_from_given_controller_stops_when_certified(auto_results):
 
 def test_direct_clarabel_matches_cvxpy():
     """The direct Clarabel path of the iteration solves the same SDP as CVXPY."""
-    from folmi.synthesis.iterative import _Extras, _solve_clarabel, _solve_cvxpy
+    from folmi.lmi.affine import Extras, solve_clarabel, solve_cvxpy
 
     rng = np.random.default_rng(4)
     p = 3
@@ -277,10 +270,10 @@ def test_direct_clarabel_matches_cvxpy():
     for j in range(p):
         G[j, (j + 1) % 3, j] = G[(j + 1) % 3, j, j] = 1.0
     box = [(2 * np.eye(3), G), (2 * np.eye(3), -G)]
-    ex = _Extras(nonneg=np.array([1, 2]), t_cap=5.0, reg=0.1, reg_index=np.array([1, 2]),
+    ex = Extras(nonneg=np.array([1, 2]), t_cap=5.0, reg=0.1, reg_index=np.array([1, 2]),
                  reg_center=np.array([0.5, 0.5]))
-    z1, t1, s1 = _solve_clarabel(p, fam, box, ex)
-    z2, t2, s2 = _solve_cvxpy(p, fam, box, ex, "CLARABEL")
+    z1, t1, s1 = solve_clarabel(p, fam, box, ex)
+    z2, t2, s2 = solve_cvxpy(p, fam, box, ex, "CLARABEL")
     assert s1 in ("Solved", "AlmostSolved") and s2.startswith("optimal")
     assert np.isfinite(t1) and t1 == pytest.approx(t2, abs=1e-5)
     assert np.allclose(z1, z2, atol=1e-4)
@@ -291,8 +284,6 @@ def test_direct_clarabel_matches_cvxpy():
 def test_scaled_lmi_implies_the_vertex_lmi(ex, multiplier):
     """Λ-scaled norm bound ⇒ Lemma 2/3 at every vertex for the same (Q, T) (the multiplier
     bound Sym(M F R) ≼ M Λ Mᵀ + Rᵀ Λ⁻¹ R holds for every |δ| <= 1)."""
-    from folmi.synthesis.vertex import augmented
-
     p = example(ex)
     r = folmi.design(p, 1, method="scaled", multiplier=multiplier, samples=200)
     assert r.status == "feasible" and r.lmi_residual < 0
@@ -302,5 +293,5 @@ def test_scaled_lmi_implies_the_vertex_lmi(ex, multiplier):
     T = np.block([[v["T4"], v["T3"]], [v["T2"], v["T1"]]])
     Av, Bv = p.vertices()
     Ah, Bh, _ = augmented(Av, Bv, p.C, 1)
-    L = sector_np(Ah @ Qd + Bh @ T, p.alpha)
+    L = sector(Ah @ Qd + Bh @ T, p.alpha)
     assert np.linalg.eigvalsh((L + np.swapaxes(L, 1, 2)) / 2)[:, -1].max() < 0

@@ -143,11 +143,11 @@ def _set_random_values(lmi: PaperLMI, rng) -> dict:
     for blk, key in ((lmi.S, "S"), (lmi.Cb, "C")):
         if blk is None:
             continue
-        blk.X.value = sym(blk.n)
-        vals["X" + key] = blk.X.value
-        if blk.Y is not None:
-            blk.Y.value = skew(blk.n)
-            vals["Y" + key] = blk.Y.value
+        blk.XR.value = sym(blk.n)
+        vals["X" + key] = blk.XR.value
+        if blk.XI is not None:
+            blk.XI.value = skew(blk.n)
+            vals["Y" + key] = blk.XI.value
     for name in ("T1", "T2", "T3", "T4"):
         var = getattr(lmi, name, None)
         if var is not None:
@@ -276,7 +276,7 @@ def test_solver_failure_is_solver_error_exit_4(monkeypatch, capsys, tmp_path):
 
     monkeypatch.setattr(cp.Problem, "solve", boom)
     r = folmi.design(example(1), 1, method="paper")
-    assert r.status == "solver_error" and r.controller is None and r.exit_code == 4
+    assert r.status == "solver_error" and r.controller is None
     out = tmp_path / "r.json"
     code = main(["design", str(EX / "paper-example-1.toml"), "--order", "1", "--method", "paper",
                  "--json", str(out)])
@@ -336,4 +336,4 @@ def test_compressed_and_published_forms_agree(ex, order):
     small = design_paper(plant, order, compressed=True)
     assert full.status == small.status == "feasible"
     # the reported residual is always that of the published matrix (22) / (32)
-    assert small.lmi_residual < 0 and small.extra["solved_size"] < small.extra["lmi_size"]
+    assert small.lmi_residual < 0 and small.details["solved_size"] < small.details["lmi_size"]

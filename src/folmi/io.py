@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import InputError
 from .models import Controller, IntervalMatrix, IntervalPlant
 
 __all__ = [
@@ -33,15 +34,6 @@ __all__ = [
 PLANT_KEYS = {"name", "alpha", "A", "B", "C", "description"}
 INTERVAL_KEYS = {"lower", "upper"}
 CONTROLLER_KEYS = {"order", "A_C", "B_C", "C_C", "D_C", "name", "description"}
-
-
-class InputError(Exception):
-    """A bad input file or option; str() is a single line naming file, key and problem."""
-
-    def __init__(self, source: str, key: str, problem: str):
-        self.source, self.key, self.problem = str(source), key, problem
-        where = f"{self.source}: {key}" if key else self.source
-        super().__init__(f"{where}: {problem}")
 
 
 def _read_mapping(path: str | os.PathLike) -> dict:

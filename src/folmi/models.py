@@ -8,11 +8,36 @@ Models know nothing about solvers.  Shapes follow python-control: ``A`` is n x n
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["IntervalMatrix", "IntervalPlant", "Controller", "closed_loop", "closed_loop_batch"]
+__all__ = ["IntervalMatrix", "IntervalPlant", "Controller", "closed_loop", "closed_loop_batch",
+           "augmented"]
+
+
+def _key(value) -> object:
+    """A hashable, exact key of a field: arrays by shape and bytes, the rest as they are."""
+    if isinstance(value, np.ndarray):
+        return (value.shape, value.dtype.str, value.tobytes())
+    if isinstance(value, IntervalMatrix | IntervalPlant | Controller):
+        return value._key()
+    return value
+
+
+class _ArrayValue:
+    """Exact, array-safe ``==`` and ``hash`` for frozen dataclasses with ndarray fields."""
+
+    def _key(self) -> tuple:
+        return (type(self).__name__, *(_key(getattr(self, f.name)) for f in fields(self)))
+
+    def __eq__(self, other) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
 
 
 def _as_matrix(value, name: str) -> np.ndarray:
@@ -24,8 +49,8 @@ def _as_matrix(value, name: str) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
-class IntervalMatrix:
+@dataclass(frozen=True, eq=False)
+class IntervalMatrix(_ArrayValue):
     """Element-wise interval matrix [lower, upper] (eq. 2-3)."""
 
     lower: np.ndarray
@@ -109,8 +134,8 @@ def sign_patterns(k: int) -> np.ndarray:
     return (2.0 * bits - 1.0).reshape(2**k, k)
 
 
-@dataclass(frozen=True)
-class IntervalPlant:
+@dataclass(frozen=True, eq=False)
+class IntervalPlant(_ArrayValue):
     """D^α x = A x + B u, y = C x with A in [A_lower, A_upper], B in [B_lower, B_upper]."""
 
     alpha: float
@@ -194,15 +219,14 @@ class IntervalPlant:
         return self.A.contains(A, tol) and self.B.contains(B, tol)
 
 
-@dataclass(frozen=True)
-class Controller:
+@dataclass(frozen=True, eq=False)
+class Controller(_ArrayValue):
     """D^α x_C = A_C x_C + B_C y, u = C_C x_C + D_C y (eq. 18); order 0 is static D_C."""
 
     A_C: np.ndarray
     B_C: np.ndarray
     C_C: np.ndarray
     D_C: np.ndarray
-    meta: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         D = _as_matrix(self.D_C, "D_C")
@@ -254,8 +278,42 @@ class Controller:
                 f"{plant.l} x {plant.m} (inputs x outputs)"
             )
 
+    def matrix(self) -> np.ndarray:
+        """K = [[D_C, C_C], [B_C, A_C]], (l + n_c) x (m + n_c): A_cl = Â + B̂ K Ĉ (eq. 20)."""
+        return np.block([[self.D_C, self.C_C], [self.B_C, self.A_C]])
+
+    @classmethod
+    def from_matrix(cls, K, l: int, m: int) -> Controller:
+        """Inverse of :meth:`matrix` for l plant inputs and m plant outputs."""
+        K = np.asarray(K, dtype=float)
+        nc = K.shape[0] - l
+        if nc == 0:
+            return cls.static(K)
+        return cls(K[l:, m:], K[l:, :m], K[:l, m:], K[:l, :m])
+
+    def gain_norm(self) -> float:
+        """Spectral norm ‖[[D_C, C_C], [B_C, A_C]]‖₂ (what ``gain_bound`` bounds)."""
+        return float(np.linalg.norm(self.matrix(), 2))
+
+    def padded(self, order: int, pole: float = -1.0) -> Controller:
+        """The same controller with decoupled modes at ``pole`` < 0 raising it to ``order``.
+
+        The closed loop is block-diagonal with the added modes (real, margin π − απ/2),
+        so margins and a common Lyapunov matrix diag(P, p I) carry over.
+        """
+        if order < self.order:
+            raise ValueError(f"cannot lower a controller's order ({self.order} -> {order})")
+        if order == self.order:
+            return self
+        l, m, k = self.outputs, self.inputs, order - self.order
+        A = np.block([[self.A_C, np.zeros((self.order, k))],
+                      [np.zeros((k, self.order)), pole * np.eye(k)]])
+        B = np.vstack([self.B_C, np.zeros((k, m))])
+        C = np.hstack([self.C_C, np.zeros((l, k))])
+        return Controller(A, B, C, self.D_C.copy())
+
     def to_dict(self) -> dict:
-        """All four matrices, as interface.md's JSON shows (empty lists of rows for order 0)."""
+        """All four matrices as lists of rows (empty lists of rows for order 0)."""
         return {"order": self.order, "A_C": self.A_C.tolist(), "B_C": self.B_C.tolist(),
                 "C_C": self.C_C.tolist(), "D_C": self.D_C.tolist()}
 
@@ -277,6 +335,26 @@ def closed_loop_batch(As: np.ndarray, Bs: np.ndarray, C, controller: Controller)
         out[:, n:, :n] = controller.B_C @ C
         out[:, n:, n:] = controller.A_C
     return out
+
+
+def augmented(As: np.ndarray, Bs: np.ndarray, C, nc: int):
+    """Â (K, N, N), B̂ (K, N, l + n_c), Ĉ (m + n_c, N) with A_cl = Â + B̂ K Ĉ (eq. 20).
+
+    Â = [[A, 0], [0, 0]], B̂ = [[B, 0], [0, I]], Ĉ = [[C, 0], [0, I]], K = controller.matrix().
+    """
+    As, Bs, C = np.asarray(As, dtype=float), np.asarray(Bs, dtype=float), np.asarray(C, float)
+    K, n, l = Bs.shape
+    N = n + nc
+    Ah = np.zeros((K, N, N))
+    Ah[:, :n, :n] = As
+    Bh = np.zeros((K, N, l + nc))
+    Bh[:, :n, :l] = Bs
+    Bh[:, n:, l:] = np.eye(nc)
+    m = C.shape[0]
+    Ch = np.zeros((m + nc, N))
+    Ch[:m, :n] = C
+    Ch[m:, n:] = np.eye(nc)
+    return Ah, Bh, Ch
 
 
 def iter_chunks(total: int, size: int) -> Iterator[slice]:

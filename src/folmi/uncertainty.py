@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop
+from .models import Controller, IntervalMatrix, IntervalPlant, augmented, closed_loop
 
-__all__ = ["Factors", "factor", "Decomposition", "decompose", "closed_loop_factors"]
+__all__ = ["Factors", "factor", "Decomposition", "decompose", "closed_loop_factors",
+           "LoopUncertainty", "loop_uncertainty", "scale_box"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,44 @@ def decompose(plant: IntervalPlant) -> Decomposition:
     return Decomposition(factor(plant.A), factor(plant.B))
 
 
+@dataclass(frozen=True)
+class LoopUncertainty:
+    """The uncertain part of A_cl = Â + B̂ K Ĉ as M F R(K), F = diag(δ_A, δ_B) (eq. 25).
+
+    ``M`` = [[M_A, M_B], [0, 0]] (N, q); R(K) = ``R0`` + ``Rb`` K Ĉ (q, N) with
+    R0 = [[R_A, 0], [0, 0]] and Rb = [[0, 0], [R_B, 0]] (q, l + n_c), so that
+    R(K) = [[R_A, 0], [R_B D_C C, R_B C_C]].  With the paper's change of variables
+    (Q = diag(Q_S, Q_C), T = [[T4, T3], [T2, T1]]) the same maps give R0 Q + Rb T (eq. 23).
+    """
+
+    M: np.ndarray
+    R0: np.ndarray
+    Rb: np.ndarray
+    Ch: np.ndarray
+
+    @property
+    def q(self) -> int:
+        return self.M.shape[1]
+
+    def R(self, K: np.ndarray) -> np.ndarray:
+        return self.R0 + self.Rb @ K @ self.Ch
+
+
+def loop_uncertainty(plant: IntervalPlant, nc: int) -> LoopUncertainty:
+    """:class:`LoopUncertainty` of the plant's box for a controller of order ``nc``."""
+    d = decompose(plant)
+    n, l, N, qa = plant.n, plant.l, plant.n + nc, d.A.q
+    M = np.zeros((N, d.q))
+    M[:n, :qa] = d.M_A
+    M[:n, qa:] = d.M_B
+    R0 = np.zeros((d.q, N))
+    R0[:qa, :n] = d.R_A
+    Rb = np.zeros((d.q, l + nc))
+    Rb[qa:, :l] = d.R_B
+    _, _, Ch = augmented(np.zeros((1, n, n)), np.zeros((1, n, l)), plant.C, nc)
+    return LoopUncertainty(M, R0, Rb, Ch)
+
+
 def closed_loop_factors(
     plant: IntervalPlant, controller: Controller
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -82,14 +121,20 @@ def closed_loop_factors(
     Returns A_cl0 (N, N), M_cl = [[M_A, M_B], [0, 0]] (N, q) and
     R_cl = [[R_A, 0], [R_B D_C C, R_B C_C]] (q, N).
     """
-    d = decompose(plant)
-    n, nc = plant.n, controller.order
-    A_cl0 = closed_loop(d.A0, d.B0, plant.C, controller)
-    M = np.zeros((n + nc, d.q))
-    M[:n, : d.A.q] = d.M_A
-    M[:n, d.A.q :] = d.M_B
-    R = np.zeros((d.q, n + nc))
-    R[: d.A.q, :n] = d.R_A
-    R[d.A.q :, :n] = d.R_B @ controller.D_C @ plant.C
-    R[d.A.q :, n:] = d.R_B @ controller.C_C
-    return A_cl0, M, R
+    u = loop_uncertainty(plant, controller.order)
+    A_cl0 = closed_loop(*plant.nominal(), plant.C, controller)
+    return A_cl0, u.M, u.R(controller.matrix())
+
+
+def scale_box(plant: IntervalPlant, rho: float) -> IntervalPlant:
+    """The box A0 ± ρΔA, B0 ± ρΔB about the midpoint (ρ = 0: nominal, ρ = 1: the plant).
+
+    Entries are computed from the exact bounds where ρ = 1, so the given box is returned
+    unchanged; certain entries stay certain.
+    """
+    if rho == 1:
+        return plant
+    A0, B0 = plant.nominal()
+    dA, dB = rho * plant.A.radius, rho * plant.B.radius
+    return IntervalPlant(plant.alpha, IntervalMatrix(A0 - dA, A0 + dA),
+                         IntervalMatrix(B0 - dB, B0 + dB), plant.C, plant.name)

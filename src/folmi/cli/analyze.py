@@ -10,6 +10,7 @@ from .common import (
     describe_plant,
     print_verification,
     result_json,
+    verdict_exit_code,
     write_json,
 )
 
@@ -30,4 +31,4 @@ def run(args) -> int:
     print("  " + describe_plant(plant))
     print_verification(v)
     write_json(args.json, result_json(plant, verification=v.to_dict()))
-    return v.exit_code
+    return verdict_exit_code(v.verdict)

@@ -7,9 +7,28 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import SAMPLES as DEFAULT_SAMPLES
+from ..defaults import SOLVER
+from ..defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from ..io import InputError, write_json_atomic
+from ..lmi import check_solver
 from ..models import IntervalPlant
-from ..stability import DEFAULT_SAMPLES, DEFAULT_VERTEX_LIMIT, Verification, check_solver
+
+# exit codes of analyze / verify / design (the library knows nothing of them)
+EXIT_CODES = {"certified": 0, "violated": 1, "inconclusive": 3}
+EXIT_USAGE, EXIT_NO_CONTROLLER = 2, 4
+
+
+def verdict_exit_code(verdict) -> int:
+    """0 certified, 1 violated, 3 inconclusive."""
+    return EXIT_CODES[str(verdict)]
+
+
+def design_exit_code(result) -> int:
+    """:func:`verdict_exit_code` of the verification, or 4 when no controller was produced."""
+    if result.controller is None or result.verification is None:
+        return EXIT_NO_CONTROLLER
+    return verdict_exit_code(result.verification.verdict)
 
 
 def add_verify_options(p: argparse.ArgumentParser) -> None:
@@ -19,7 +38,7 @@ def add_verify_options(p: argparse.ArgumentParser) -> None:
                    help=f"random interior members checked (default {DEFAULT_SAMPLES})")
     p.add_argument("--vertex-limit", type=int, default=DEFAULT_VERTEX_LIMIT,
                    help=f"enumerate vertices up to this many (default {DEFAULT_VERTEX_LIMIT})")
-    p.add_argument("--solver", default="CLARABEL", help="CVXPY solver (default CLARABEL)")
+    p.add_argument("--solver", default=SOLVER, help=f"CVXPY solver (default {SOLVER})")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 
 
@@ -87,7 +106,7 @@ def describe_plant(plant: IntervalPlant) -> str:
             f"{k} uncertain entries, 2^{k} = {2**k} vertices")
 
 
-def print_verification(v: Verification) -> None:
+def print_verification(v) -> None:
     print(f"  {'':<14}{'margin (rad)':>14}{'members':>10}")
     print(f"  {'nominal':<14}{fmt(v.nominal_margin):>14}{1:>10}")
     if v.vertices_checked:

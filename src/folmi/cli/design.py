@@ -12,6 +12,7 @@ from .common import (
     check_output,
     check_verify_options,
     describe_plant,
+    design_exit_code,
     fmt,
     format_matrix,
     print_verification,
@@ -32,8 +33,7 @@ def register(sub) -> None:
     p.add_argument("--margin", type=float, default=None,
                    help="LMI margin: the LMI is required to be <= -margin*I (default 1e-3)")
     p.add_argument("--stability-margin", type=float, default=None, metavar="DELTA",
-                   help="required margin δ (rad): |arg λ| > απ/2 + δ on the whole family "
-                        "(methods auto, vertex, scaled, iterative)")
+                   help="required margin δ (rad): |arg λ| > απ/2 + δ on the whole family")
     p.add_argument("--gain-bound", type=float, default=None, metavar="G",
                    help="bound on the controller's gain norm ‖[[D_C, C_C], [B_C, A_C]]‖₂")
     p.add_argument("--controller-out", metavar="FILE",
@@ -77,9 +77,8 @@ def print_result(r: DesignResult) -> None:
     if r.attempts:
         print(f"  {'attempt':<12}{'status':<14}{'verdict':<14}{'margin':>10}{'seconds':>9}")
         for a in r.attempts:
-            print(f"  {a.get('method', ''):<12}{a.get('status', ''):<14}"
-                  f"{a.get('verdict') or '-':<14}{fmt(a.get('margin')):>10}"
-                  f"{a.get('seconds', 0):>9.2f}")
+            print(f"  {a.method:<12}{a.status:<14}{a.verdict or '-':<14}{fmt(a.margin):>10}"
+                  f"{a.seconds:>9.2f}")
     c = r.controller
     if c is not None:
         print(f"  {'n_c':<5}{'A_C':<28}{'B_C':<20}{'C_C':<22}D_C")
@@ -128,15 +127,12 @@ def run(args) -> int:
         value = getattr(args, key)
         if value is None:
             continue
-        if args.method in ("paper", "exact"):
-            raise InputError(opt, "", f"is not supported by --method {args.method}")
         if not (value > 0 if key == "gain_bound" else value >= 0) or value != value:
             raise InputError(opt, "", f"must be {'> 0' if key == 'gain_bound' else '>= 0'}, "
                              f"got {value}")
         options[key] = value
-    if args.method not in ("paper", "exact"):
-        options["progress"] = None if args.quiet else (
-            lambda msg: print(f"folmi design: {msg}", file=sys.stderr, flush=True))
+    options["progress"] = None if args.quiet else (
+        lambda msg: print(f"folmi design: {msg}", file=sys.stderr, flush=True))
     print(f"folmi design: {args.plant}, method {args.method}")
     print("  " + describe_plant(plant))
     results = []
@@ -159,7 +155,7 @@ def run(args) -> int:
     if several:
         print_table(results)
         write_json(args.json, result_json(plant, designs=[r.to_dict() for r in results]))
-        codes = [r.exit_code for r in results]
+        codes = [design_exit_code(r) for r in results]
         return next((c for c in codes if c != 0), 0)
     write_json(args.json, result_json(plant, **results[0].to_dict()))
-    return results[0].exit_code
+    return design_exit_code(results[0])

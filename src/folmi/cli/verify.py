@@ -11,6 +11,7 @@ from .common import (
     format_matrix,
     print_verification,
     result_json,
+    verdict_exit_code,
     write_json,
 )
 
@@ -34,4 +35,4 @@ def run(args) -> int:
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print_verification(v)
     write_json(args.json, result_json(plant, controller=ctrl.to_dict(), verification=v.to_dict()))
-    return v.exit_code
+    return verdict_exit_code(v.verdict)

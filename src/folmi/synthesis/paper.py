@@ -1,4 +1,4 @@
-"""Theorems 1 and 2 and Corollary 1 of the paper, with the typos fixed (errata.md).
+"""Theorems 1 and 2 and Corollary 1 of the paper, with the typos fixed.
 
 Decision variables: P = diag(P_S, P_C) (complex Hermitian for α < 1, in real form
 X + iY with X symmetric and Y skew; real symmetric for α >= 1), T1 (n_c x n_c),
@@ -27,57 +27,55 @@ from __future__ import annotations
 
 import time
 
-import cvxpy as cp
 import numpy as np
 
+from ..lmi import (
+    LyapunovBlock,
+    block_diag_expr,
+    check_solver,
+    max_eig,
+    min_eig,
+    norm_bound_lmi,
+    sector,
+    solve_problem,
+    sym,
+    uncertainty_blocks,
+)
 from ..models import Controller, IntervalPlant
-from ..stability import check_solver, sector_angle, solve_problem, sym
-from ..uncertainty import decompose
+from ..uncertainty import decompose, loop_uncertainty
+from .common import (
+    finish_controller,
+    gain_scale,
+    output_matrix_warnings,
+    resolve,
+    shifted_plant,
+    validate_order,
+)
+from .options import DesignOptions
+from .registry import register
 from .result import DesignResult, lmi_status
 
-__all__ = ["PaperLMI", "design_paper", "output_matrix_warnings", "solve_problem"]
-
-
-class _Lyap:
-    """One Lyapunov block: P (n x n) and Q (eq. 26 corrected) as CVXPY expressions."""
-
-    def __init__(self, n: int, alpha: float, name: str):
-        self.n = n
-        self.X = cp.Variable((n, n), symmetric=True, name=f"X_{name}")
-        self.constraints: list = []
-        if alpha < 1:
-            self.Y = cp.Variable((n, n), name=f"Y_{name}")
-            self.constraints.append(self.Y + self.Y.T == 0)
-            theta = sector_angle(alpha)
-            self.Q = 2 * (np.cos(theta) * self.X - np.sin(theta) * self.Y)  # rP + r̄P̄
-            self.pos = cp.bmat([[self.X, -self.Y], [self.Y, self.X]])
-        else:
-            self.Y = None
-            self.Q = self.X
-            self.pos = self.X
-
-    def value_P(self) -> np.ndarray:
-        X = np.asarray(self.X.value)
-        return X if self.Y is None else X + 1j * np.asarray(self.Y.value)
+__all__ = ["PaperLMI", "design_paper", "design_exact", "recover_into"]
 
 
 class PaperLMI:
     """The paper's synthesis LMI for a plant and controller order, as CVXPY expressions.
 
     Attributes: ``lmi`` (the matrix of (22) or (32)), ``W0``, ``R``, ``M``, the variables
-    ``T1..T4``, ``eta``, the Lyapunov blocks ``S`` and ``C`` (``C`` is None for n_c = 0),
+    ``T1..T4``, ``eta``, the Lyapunov blocks ``S`` and ``Cb`` (``Cb`` is None for n_c = 0),
     and ``constraints`` (structure only: skewness, exactness).
     """
 
     def __init__(self, plant: IntervalPlant, order: int, exact: bool = False):
+        import cvxpy as cp
+
         self.plant, self.order, self.alpha, self.exact = plant, order, plant.alpha, exact
-        self.compressed = False
         n, l, m, nc = plant.n, plant.l, plant.m, order
         d = decompose(plant)
         self.decomposition = d
         self.q = d.q
-        self.S = _Lyap(n, self.alpha, "S")
-        self.Cb = _Lyap(nc, self.alpha, "C") if nc else None
+        self.S = LyapunovBlock(n, self.alpha, "S")
+        self.Cb = LyapunovBlock(nc, self.alpha, "C") if nc else None
         self.constraints = list(self.S.constraints)
         if self.Cb:
             self.constraints += self.Cb.constraints
@@ -97,41 +95,31 @@ class PaperLMI:
                 self.T2 = cp.Variable((nc, n), name="T2")
             self.T3 = cp.Variable((l, nc), name="T3")
         self.eta = cp.Variable(name="eta") if self.q else None
-        self.W0 = self._W0()
-        self.M = self._M()
-        self.R = self._R() if self.q else None
-        self.lmi = self._lmi(self.R, self.q)
-        self.R_compressed, qc = self._R_compressed() if self.q else (None, 0)
-        self.lmi_compressed = self._lmi(self.R_compressed, qc)
+        self.Q = block_diag_expr(self.S.Q, self.Cb.Q if self.Cb else None)
+        self.T = cp.bmat([[self.T4, self.T3], [self.T2, self.T1]]) if nc else self.T4
+        self.W0 = self.products(d.A0[None], d.B0[None])[0]
+        u = loop_uncertainty(plant, nc)
+        self.M = u.M
+        self.R = u.R0 @ self.Q + u.Rb @ self.T if self.q else None  # eq. (23)
+        self.lmi = self._lmi(self.R)
+        self.R_compressed = self._R_compressed() if self.q else None
+        self.lmi_compressed = self._lmi(self.R_compressed)
 
-    # eq. (23) / (33): W0, M, R
-    def _W0(self):
-        A0, B0 = self.decomposition.A0, self.decomposition.B0
-        top = A0 @ self.S.Q + B0 @ self.T4
-        if not self.order:
-            return top
-        return cp.bmat([[top, B0 @ self.T3], [self.T2, self.T1]])
+    def products(self, As: np.ndarray, Bs: np.ndarray) -> list:
+        """W(A, B) = A_cl Q = [[A Q_S + B T4, B T3], [T2, T1]] for each (A, B) (eq. 31, 40)."""
+        import cvxpy as cp
 
-    def _M(self) -> np.ndarray:
-        d, n, N = self.decomposition, self.plant.n, self.plant.n + self.order
-        M = np.zeros((N, self.q))
-        M[:n, : d.A.q] = d.M_A
-        M[:n, d.A.q :] = d.M_B
-        return M
-
-    def _R(self):
-        d, nc = self.decomposition, self.order
-        rows = []
-        if d.A.q:
-            RA = d.R_A @ self.S.Q
-            rows.append([RA, np.zeros((d.A.q, nc))] if nc else [RA])
-        if d.B.q:
-            RB = d.R_B @ self.T4
-            rows.append([RB, d.R_B @ self.T3] if nc else [RB])
-        return cp.bmat(rows)
+        out = []
+        for A, B in zip(As, Bs, strict=True):
+            top = A @ self.S.Q + B @ self.T4
+            out.append(cp.bmat([[top, B @ self.T3], [self.T2, self.T1]]) if self.order
+                       else top)
+        return out
 
     def _R_compressed(self):
         """R̃ with R̃ᵀ R̃ = Rᵀ R: rows D_A^½ Q_S and D_B^½ [T4, T3], zero rows dropped."""
+        import cvxpy as cp
+
         d, nc = self.decomposition, self.order
         rows = []
         ra = np.sqrt(np.sum(d.R_A**2, axis=0))  # D_A^½ (diagonal)
@@ -144,42 +132,53 @@ class PaperLMI:
         if ib.size:
             Db = np.diag(rb)[ib]
             rows.append([Db @ self.T4, Db @ self.T3] if nc else [Db @ self.T4])
-        return cp.bmat(rows), ia.size + ib.size
+        return cp.bmat(rows)
 
-    def _lmi(self, R, q):
-        W, N = self.W0, self.plant.n + self.order
-        symW = W + W.T
-        if self.alpha < 1:  # eq. (22)
-            if not q:
-                return symW  # Corollary 1
-            return cp.bmat([[symW + self.eta * (self.M @ self.M.T), R.T],
-                            [R, -self.eta * np.eye(q)]])
-        theta = sector_angle(self.alpha)  # eq. (32)
-        s, c = np.sin(theta), np.cos(theta)
-        skew = W - W.T
-        if not q:
-            return cp.bmat([[s * symW, c * skew], [-c * skew, s * symW]])  # Corollary 1
-        D = s * symW + self.eta * (self.M @ self.M.T)
-        Zq = np.zeros((q, N))
-        ZNq = np.zeros((N, q))
-        Zqq = np.zeros((q, q))
-        return cp.bmat([
-            [D, c * skew, R.T, ZNq],
-            [-c * skew, D, ZNq, R.T],
-            [R, Zq, -self.eta * np.eye(q), Zqq],
-            [Zq, R, Zqq, -self.eta * np.eye(q)],
-        ])
+    def _lmi(self, R):
+        """eq. (22) / (32): the norm bound with Λ = ηI on the paper's sector layout (Θᵀ)."""
+        L0 = sector(self.W0, self.alpha, published=True)
+        if R is None:
+            return L0  # Corollary 1
+        Mx, Y = uncertainty_blocks(self.M, R, self.alpha, published=True)
+        return norm_bound_lmi(L0, Mx, Y, self.eta)
 
     def positivity(self) -> list:
         return [self.S.pos] + ([self.Cb.pos] if self.Cb else [])
 
+    def normalisation(self) -> list:
+        """P ≽ I in real form, block by block."""
+        return [sym(p) >> np.eye(p.shape[0]) for p in self.positivity()]
+
+    def gain_constraints(self, gain_bound: float | None) -> list:
+        """Sufficient convex bound ‖[[D_C, C_C], [B_C, A_C]]‖₂ <= g: ‖T‖₂ <= g·gain_scale."""
+        import cvxpy as cp
+
+        if gain_bound is None:
+            return []
+        return [cp.sigma_max(self.T) <= gain_bound * gain_scale(self.plant, self.order)]
+
+    def objective(self, kind: str):
+        """"trace": trace P (the paper's); "trace+gain": trace P + ‖T‖_F.
+
+        The vertex LMIs are linear in T, so without the gain term the optimal face can be
+        unbounded in T and an interior-point solver returns huge gains (‖K‖ ~ 1e6).
+        """
+        import cvxpy as cp
+
+        obj = sum(cp.trace(p) for p in self.positivity())
+        if kind == "trace":
+            return obj
+        if kind != "trace+gain":
+            raise ValueError(f"objective must be 'trace' or 'trace+gain', got {kind!r}")
+        return obj + cp.norm(self.T, "fro")
+
     # numpy evaluation at the current variable values
+    def min_eig_P(self) -> float:
+        return min(min_eig(np.asarray(p.value)) for p in self.positivity())
+
     def residual(self) -> tuple[float, float]:
         """(largest eigenvalue of the LMI matrix, smallest eigenvalue of P in real form)."""
-        L = np.asarray(self.lmi.value, dtype=float)
-        mx = float(np.linalg.eigvalsh((L + L.T) / 2)[-1])
-        mp = min(float(np.linalg.eigvalsh(np.asarray(p.value))[0]) for p in self.positivity())
-        return mx, mp
+        return max_eig(np.asarray(self.lmi.value, dtype=float)), self.min_eig_P()
 
     def recover(self) -> tuple[Controller, float]:
         """eq. (24) / (34): the controller and ‖T4 Q_S⁻¹ − D_C C‖ + ‖T2 Q_S⁻¹ − B_C C‖."""
@@ -195,8 +194,7 @@ class PaperLMI:
         res = float(np.linalg.norm(KD - D_C @ C))
         if not self.order:
             return Controller.static(D_C), res
-        QC = np.asarray(self.Cb.Q.value)
-        QCinv = np.linalg.inv(QC)
+        QCinv = np.linalg.inv(np.asarray(self.Cb.Q.value))
         A_C = np.asarray(self.T1.value) @ QCinv
         C_C = np.asarray(self.T3.value) @ QCinv
         KB = np.asarray(self.T2.value) @ np.linalg.inv(QS)
@@ -205,99 +203,90 @@ class PaperLMI:
         return Controller(A_C, B_C, C_C, D_C), res
 
     def values(self) -> dict:
-        out = {"P_S": self.S.value_P(), "T4": np.asarray(self.T4.value)}
+        out = {"P_S": self.S.value(), "T4": np.asarray(self.T4.value)}
         if self.order:
-            out.update(P_C=self.Cb.value_P(), T1=self.T1.value, T2=np.asarray(self.T2.value),
-                       T3=self.T3.value)
-        if self.eta is not None:
+            out.update(P_C=self.Cb.value(), T1=np.asarray(self.T1.value),
+                       T2=np.asarray(self.T2.value), T3=np.asarray(self.T3.value))
+        if self.eta is not None and self.eta.value is not None:
             out["eta"] = float(self.eta.value)
         return out
 
 
-def output_matrix_warnings(C: np.ndarray, exact: bool) -> list[str]:
-    """What the shape and rank of C mean for the recovery step (errata: the LMI never sees C)."""
-    m, n = C.shape
-    rank = np.linalg.matrix_rank(C)
-    out = []
-    if m > n:
-        out.append(f"C has more rows than columns ({m} x {n}): outputs are redundant")
-    if rank < m:
-        out.append(f"C is rank-deficient (rank {rank} < m = {m}): C+ is not a right inverse")
-    if rank < n and not exact:
-        out.append(
-            f"C ({m} x {n}, rank {rank}) lacks full column rank: the paper's LMI does not "
-            "contain C, so the recovered controller (with C+) is not the one the LMI "
-            "certified; see recovery_residual and the verification"
-        )
-    return out
+def recover_into(lmi: PaperLMI, result: DesignResult) -> None:
+    """eq. (24) / (34) (or exact recovery) into ``result`` if the LMI held."""
+    if result.status != "feasible":
+        return
+    try:
+        result.controller, result.recovery_residual = lmi.recover()
+        result.values = lmi.values()
+    except np.linalg.LinAlgError as exc:
+        result.status = "solver_error"
+        result.warn(f"recovery failed: {exc}")
 
 
-def validate_order(order) -> int:
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
-        raise ValueError(f"order must be an integer >= 0, got {order!r}")
-    if order < 0:
-        raise ValueError(f"order must be >= 0, got {order}")
-    return int(order)
+def _design_paper(plant: IntervalPlant, order: int, opts: DesignOptions,
+                  exact: bool) -> DesignResult:
+    import cvxpy as cp
 
-
-def design_paper(
-    plant: IntervalPlant,
-    order: int,
-    solver: str = "CLARABEL",
-    margin: float = 1e-3,
-    exact: bool = False,
-    objective: str = "feasibility",
-    compressed: bool = True,
-) -> DesignResult:
-    """Solve the paper's LMI (Theorem 1, Theorem 2 or Corollary 1) and recover the controller.
-
-    ``objective``: "trace" minimises trace P + η (keeps the point bounded), "feasibility"
-    solves the plain feasibility problem as the paper does.  Verification is done by
-    :func:`folmi.design`, not here.
-    """
     t0 = time.perf_counter()
     order = validate_order(order)
-    solver = check_solver(solver)
-    lmi = PaperLMI(plant, order, exact=exact)
-    solved = lmi.lmi_compressed if compressed else lmi.lmi
+    solver = check_solver(opts.solver)
+    dp = shifted_plant(plant, opts.stability_margin)
+    margin = opts.lmi_margin
+    objective = opts.lmi_objective or "feasibility"
+    if objective not in ("trace", "feasibility"):
+        raise ValueError(f"lmi_objective must be 'trace' or 'feasibility' for the paper's "
+                         f"method, got {objective!r}")
+    lmi = PaperLMI(dp, order, exact=exact)
+    solved = lmi.lmi_compressed if opts.compressed else lmi.lmi
     size = solved.shape[0]
-    cons = list(lmi.constraints)
-    cons.append(sym(solved) << -margin * np.eye(size))
-    for p in lmi.positivity():
-        cons.append(sym(p) >> np.eye(p.shape[0]))  # normalisation P ≽ I
+    cons = [*lmi.constraints, sym(solved) << -margin * np.eye(size), *lmi.normalisation(),
+            *lmi.gain_constraints(opts.gain_bound)]
     if lmi.eta is not None:
         cons.append(lmi.eta >= margin)
     if objective == "trace":
         obj = sum(cp.trace(p) for p in lmi.positivity()) + (lmi.eta if lmi.eta is not None else 0)
         problem = cp.Problem(cp.Minimize(obj), cons)
-    elif objective == "feasibility":
-        problem = cp.Problem(cp.Minimize(0), cons)
     else:
-        raise ValueError(f"objective must be 'trace' or 'feasibility', got {objective!r}")
-    status, t_comp, t_solve = solve_problem(problem, solver)
-    method = "exact" if exact else "paper"
+        problem = cp.Problem(cp.Minimize(0), cons)
+    opts.say(f"{'exact' if exact else 'paper'}: solving an LMI of size {size} ({solver})")
+    sol = solve_problem(problem, solver)
     result = DesignResult(
-        method=method, order=order, status="solver_error", controller=None, solver=solver,
-        solver_status=status, margin=margin, normalisation="P >= I (real form)",
-        objective=objective, problem=problem,
-        warnings=output_matrix_warnings(plant.C, exact),
+        method="exact" if exact else "paper", order=order, status="solver_error",
+        controller=None, solver=solver, solver_status=sol.status, margin=margin,
+        normalisation="P >= I (real form)", objective=objective, problem=problem,
+        warnings=output_matrix_warnings(plant.C, exact), alpha_design=dp.alpha,
     )
-    result.extra.update(lmi_size=lmi.lmi.shape[0], solved_size=size,
-                        form="compressed (same feasible set)" if compressed else "published")
-    have_values = lmi.S.X.value is not None and not status.startswith("solver_error")
-    if have_values:
+    result.details.update(lmi_size=lmi.lmi.shape[0], solved_size=size,
+                          form="compressed (same feasible set)" if opts.compressed
+                          else "published")
+    if lmi.S.solved and not sol.failed:
         try:
             result.lmi_residual, result.min_eig_P = lmi.residual()
         except (np.linalg.LinAlgError, TypeError, ValueError):
-            have_values = False
-    result.status = lmi_status(status, result.lmi_residual, result.min_eig_P)
-    if result.status == "feasible":
-        try:
-            result.controller, result.recovery_residual = lmi.recover()
-            result.values = lmi.values()
-        except np.linalg.LinAlgError as exc:
-            result.status = "solver_error"
-            result.warnings.append(f"recovery failed: {exc}")
-    result.seconds_compile, result.seconds_solve = t_comp, t_solve
+            pass
+    result.status = lmi_status(sol.status, result.lmi_residual, result.min_eig_P)
+    recover_into(lmi, result)
+    finish_controller(result, opts)
+    result.seconds_compile, result.seconds_solve = sol.seconds_compile, sol.seconds_solve
     result.seconds = time.perf_counter() - t0
     return result
+
+
+@register("paper")
+def design_paper(plant: IntervalPlant, order: int, opts: DesignOptions | None = None,
+                 **kwargs) -> DesignResult:
+    """Solve the paper's LMI (Theorem 1, Theorem 2 or Corollary 1) and recover the controller.
+
+    ``lmi_objective``: "feasibility" (default, as the paper) or "trace" (min trace P + η).
+    ``stability_margin`` δ uses the sector of α + 2δ/π; ``gain_bound`` adds a sufficient
+    bound on ‖T‖₂.  Verification is done by :func:`folmi.design`, not here.
+    """
+    return _design_paper(plant, order, resolve(opts, kwargs), exact=False)
+
+
+@register("exact")
+def design_exact(plant: IntervalPlant, order: int, opts: DesignOptions | None = None,
+                 **kwargs) -> DesignResult:
+    """The paper's LMI with C Q_S = N C, T4 = Y C, T2 = Z C: exact recovery (remedy 1)."""
+    return _design_paper(plant, order, resolve(opts, kwargs), exact=True)

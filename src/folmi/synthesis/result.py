@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ..lmi import is_infeasible_status
 from ..models import Controller
-from ..stability import Verification
+from ..stability import Verdict, Verification
 
-__all__ = ["DesignResult", "lmi_status"]
+__all__ = ["DesignResult", "Attempt", "lmi_status"]
 
 
 def lmi_status(solver_status: str, residual: float | None, min_eig_P: float | None) -> str:
@@ -18,10 +19,30 @@ def lmi_status(solver_status: str, residual: float | None, min_eig_P: float | No
     if solver_status.startswith("solver_error"):
         return "solver_error"
     if residual is None or min_eig_P is None or not np.isfinite(residual):
-        return "solver_error" if solver_status not in ("infeasible", "infeasible_inaccurate",
-                                                      "unbounded", "unbounded_inaccurate") \
-            else "infeasible"
+        return "infeasible" if is_infeasible_status(solver_status) else "solver_error"
     return "feasible" if residual < 0 and min_eig_P > 0 else "infeasible"
+
+
+@dataclass
+class Attempt:
+    """One method tried by "auto": its LMI status, verdict and worst margin (radians)."""
+
+    method: str
+    status: str
+    verdict: Verdict | None = None
+    margin: float | None = None
+    seconds: float = 0.0
+    gain_norm: float | None = None
+    margin_verdict: Verdict | None = None
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        for k in ("verdict", "margin_verdict"):
+            d[k] = None if d[k] is None else str(d[k])
+        if not self.note:
+            d.pop("note")
+        return d
 
 
 @dataclass
@@ -32,6 +53,7 @@ class DesignResult:
     point, computed with numpy (< 0 means the LMI holds); ``recovery_residual`` is
     ‖T4 Q_S⁻¹ − D_C C‖_F + ‖T2 Q_S⁻¹ − B_C C‖_F (0 when the recovered controller is the one
     the LMI certified).  ``problem`` is the CVXPY problem, for researchers to extend.
+    ``details`` holds the method's own diagnostics (JSON-ready values).
     """
 
     method: str
@@ -53,18 +75,27 @@ class DesignResult:
     problem: Any = None
     values: dict = field(default_factory=dict, repr=False)
     warnings: list[str] = field(default_factory=list)
-    attempts: list[dict] = field(default_factory=list)
-    extra: dict = field(default_factory=dict)
+    attempts: list[Attempt] = field(default_factory=list)
+    alpha_design: float | None = None  # α' = α + 2δ/π used by the LMIs
+    stability_margin: float = 0.0
+    gain_bound: float | None = None
+    gain_norm: float | None = None
+    selected_method: str | None = None  # "auto": the method whose controller is returned
+    margin_verdict: Verdict | None = None  # verdict on the sector of α' (δ > 0)
+    details: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.controller is not None and self.gain_norm is None:
+            self.gain_norm = self.controller.gain_norm()
 
     @property
-    def verdict(self) -> str | None:
+    def verdict(self) -> Verdict | None:
         return self.verification.verdict if self.verification else None
 
-    @property
-    def exit_code(self) -> int:
-        if self.controller is None or self.verification is None:
-            return 4
-        return self.verification.exit_code
+    def warn(self, message: str) -> None:
+        """Add a warning once."""
+        if message not in self.warnings:
+            self.warnings.append(message)
 
     def design_dict(self) -> dict:
         d = {
@@ -85,12 +116,24 @@ class DesignResult:
             "warnings": list(self.warnings),
         }
         if self.attempts:
-            d["attempts"] = self.attempts
-        d.update(self.extra)
+            d["attempts"] = [a.to_dict() for a in self.attempts]
+        if self.alpha_design is not None:
+            d["alpha_design"] = self.alpha_design
+        d["stability_margin"] = float(self.stability_margin)
+        if self.gain_norm is not None:
+            d["gain_norm"] = self.gain_norm
+        if self.gain_bound is not None:
+            d["gain_bound"] = float(self.gain_bound)
+        if self.selected_method is not None:
+            d["selected_method"] = self.selected_method
+        if self.stability_margin:
+            d["margin_verdict"] = None if self.margin_verdict is None else str(
+                self.margin_verdict)
+        d.update(self.details)
         return d
 
     def to_dict(self) -> dict:
-        """The ``design``, ``controller`` and ``verification`` objects of interface.md."""
+        """The ``design``, ``controller`` and ``verification`` objects of the JSON result."""
         out: dict = {"design": self.design_dict()}
         out["controller"] = self.controller.to_dict() if self.controller else None
         out["verification"] = self.verification.to_dict() if self.verification else None

@@ -1,12 +1,10 @@
-"""Method "scaled": the paper's norm bound with a diagonal multiplier Λ ≻ 0 in place of η I
+"""Method "scaled": the paper's norm bound with a multiplier Λ ≻ 0 in place of η I
 (errata remedy 3).
 
 The uncertain part of W = A_cl Q is M F R with F = diag(δ), |δ| <= 1 (eq. 25, 28).  For
-any Λ ≻ 0 commuting with F, Sym(M F R) ≼ M Λ Mᵀ + Rᵀ Λ⁻¹ R, so by a Schur complement
-
-    α < 1  (eq. 22 with Λ):  [[Sym(W0) + M Λ Mᵀ, Rᵀ], [R, −Λ]] ≺ 0,          Λ = diag(λ)
-    α >= 1 (eq. 32 with Λ):  [[Sym(Θ⊗W0) + M̂ Λ M̂ᵀ, R̂ᵀ], [R̂, −Λ]] ≺ 0,
-                             M̂ = Θ ⊗ M, R̂ = I₂ ⊗ R, F̂ = I₂ ⊗ F.
+any Λ ≻ 0 commuting with F, Sym(M F R) ≼ M Λ Mᵀ + Rᵀ Λ⁻¹ R, so by a Schur complement the
+norm-bound matrix of :func:`folmi.lmi.norm_bound_lmi` with Λ ≺ 0 certifies the box
+(eq. 22 / 32 with Λ for η I; for α >= 1, M̂ = Θ ⊗ M, R̂ = I₂ ⊗ R, F̂ = I₂ ⊗ F).
 
 For α >= 1 every δ_j appears twice in F̂ = I₂ ⊗ F, so Λ may couple the two copies: a
 2 x 2 block Λ_j ≻ 0 per uncertain entry (``multiplier="block"``, the default) still
@@ -18,21 +16,30 @@ from __future__ import annotations
 
 import time
 
-import cvxpy as cp
 import numpy as np
 
-from ..models import IntervalPlant
-from ..stability import check_solver, sector_angle
-from .paper import PaperLMI, output_matrix_warnings, solve_problem, validate_order
-from .result import DesignResult, lmi_status
-from .vertex import (
-    Progress,
-    finish_controller,
-    gain_constraints,
-    objective_expr,
-    recover,
-    shifted_plant,
+from ..lmi import (
+    check_solver,
+    max_eig,
+    norm_bound_lmi,
+    sector,
+    solve_problem,
+    sym,
+    uncertainty_blocks,
+    uses_lemma3,
 )
+from ..models import IntervalPlant
+from .common import (
+    finish_controller,
+    output_matrix_warnings,
+    resolve,
+    shifted_plant,
+    validate_order,
+)
+from .options import DesignOptions
+from .paper import PaperLMI, recover_into
+from .registry import register
+from .result import DesignResult, lmi_status
 
 __all__ = ["design_scaled", "scaled_lmi"]
 
@@ -42,91 +49,66 @@ def _multiplier(q: int, alpha: float, kind: str):
 
     Λ ≻ 0 is implied by the −Λ diagonal block of the LMI, so no extra constraint is needed.
     """
-    if kind not in ("block", "diagonal"):
-        raise ValueError(f"multiplier must be 'block' or 'diagonal', got {kind!r}")
-    if alpha < 1 or kind == "diagonal":
-        return cp.diag(cp.Variable(q if alpha < 1 else 2 * q, name="lambda"))
+    import cvxpy as cp
+
+    if not uses_lemma3(alpha) or kind == "diagonal":
+        return cp.diag(cp.Variable(2 * q if uses_lemma3(alpha) else q, name="lambda"))
     a, b, c = (cp.Variable(q, name=f"lambda_{s}") for s in "abc")
     return cp.bmat([[cp.diag(a), cp.diag(b)], [cp.diag(b), cp.diag(c)]])
 
 
 def scaled_lmi(lmi: PaperLMI, alpha: float, kind: str = "block"):
     """(LMI matrix, Λ or None) of the scaled norm bound for the variables of ``lmi``."""
-    W, q, N = lmi.W0, lmi.q, lmi.plant.n + lmi.order
-    if not q:
-        return (W + W.T if alpha < 1 else _sector(W, alpha)), None  # Corollary 1
-    Lam = _multiplier(q, alpha, kind)
-    M = lmi.M
-    if alpha < 1:  # eq. (22) with Λ for η I
-        return cp.bmat([[W + W.T + M @ Lam @ M.T, lmi.R.T], [lmi.R, -Lam]]), Lam
-    theta = sector_angle(alpha)  # eq. (32) with Λ for η I
-    Theta = np.array([[np.sin(theta), -np.cos(theta)], [np.cos(theta), np.sin(theta)]])
-    Mh = np.kron(Theta, M)
-    Z = np.zeros((q, N))
-    Rh = cp.bmat([[lmi.R, Z], [Z, lmi.R]])
-    return cp.bmat([[_sector(W, alpha) + Mh @ Lam @ Mh.T, Rh.T], [Rh, -Lam]]), Lam
+    L0 = sector(lmi.W0, alpha)
+    if not lmi.q:
+        return L0, None  # Corollary 1
+    Lam = _multiplier(lmi.q, alpha, kind)
+    Mx, Y = uncertainty_blocks(lmi.M, lmi.R, alpha)
+    return norm_bound_lmi(L0, Mx, Y, Lam), Lam
 
 
-def _sector(W, alpha):
-    theta = sector_angle(alpha)
-    s, c = np.sin(theta), np.cos(theta)
-    S, D = W + W.T, W - W.T
-    return cp.bmat([[s * S, -c * D], [c * D, s * S]])  # Sym(Θ ⊗ W), eq. (16)
-
-
-def design_scaled(
-    plant: IntervalPlant,
-    order: int,
-    solver: str = "CLARABEL",
-    margin: float = 1e-3,
-    exact: bool = False,
-    stability_margin: float = 0.0,
-    gain_bound: float | None = None,
-    multiplier: str = "block",
-    objective: str = "trace+gain",
-    progress: Progress = None,
-) -> DesignResult:
+@register("scaled")
+def design_scaled(plant: IntervalPlant, order: int, opts: DesignOptions | None = None,
+                  **kwargs) -> DesignResult:
     """Solve the scaled norm-bound LMI ≼ −margin·I with P ≽ I, min (objective) + trace Λ.
 
-    ``exact``, ``stability_margin`` (δ, radians) and ``gain_bound`` as for "vertex".
+    ``exact``, ``stability_margin`` (δ, radians), ``gain_bound``, ``multiplier`` ("block"
+    or "diagonal") and ``lmi_objective`` as for "vertex".
     """
+    import cvxpy as cp
+
+    opts = resolve(opts, kwargs)
     t0 = time.perf_counter()
     order = validate_order(order)
-    solver = check_solver(solver)
-    dp = shifted_plant(plant, stability_margin)
+    solver = check_solver(opts.solver)
+    margin, objective = opts.lmi_margin, opts.lmi_objective or "trace+gain"
+    dp = shifted_plant(plant, opts.stability_margin)
     alpha = dp.alpha
-    lmi = PaperLMI(dp, order, exact=exact)
-    L, Lam = scaled_lmi(lmi, alpha, multiplier)
+    lmi = PaperLMI(dp, order, exact=opts.exact)
+    L, Lam = scaled_lmi(lmi, alpha, opts.multiplier)
     size = L.shape[0]
-    cons = list(lmi.constraints) + gain_constraints(lmi, dp, alpha, gain_bound)
-    cons.append((L + L.T) / 2 << -margin * np.eye(size))
-    for p in lmi.positivity():
-        cons.append((p + p.T) / 2 >> np.eye(p.shape[0]))  # normalisation P ≽ I
-    obj = objective_expr(lmi, objective)
+    cons = [*lmi.constraints, *lmi.gain_constraints(opts.gain_bound),
+            sym(L) << -margin * np.eye(size), *lmi.normalisation()]
+    obj = lmi.objective(objective)
     if Lam is not None:
         obj = obj + cp.trace(Lam)
     problem = cp.Problem(cp.Minimize(obj), cons)
-    if progress:
-        progress(f"scaled: solving an LMI of size {size} ({solver})")
-    status, t_comp, t_solve = solve_problem(problem, solver)
+    opts.say(f"scaled: solving an LMI of size {size} ({solver})")
+    sol = solve_problem(problem, solver)
     result = DesignResult(
         method="scaled", order=order, status="solver_error", controller=None, solver=solver,
-        solver_status=status, margin=margin, normalisation="P >= I (real form)",
+        solver_status=sol.status, margin=margin, normalisation="P >= I (real form)",
         objective=objective + "+trace Lambda", problem=problem,
-        warnings=output_matrix_warnings(plant.C, exact),
+        warnings=output_matrix_warnings(plant.C, opts.exact), alpha_design=alpha,
     )
-    if lmi.S.X.value is not None and L.value is not None and not status.startswith(
-            "solver_error"):
-        Lv = np.asarray(L.value, dtype=float)
-        result.lmi_residual = float(np.linalg.eigvalsh((Lv + Lv.T) / 2)[-1])  # numpy re-check
-        result.min_eig_P = min(float(np.linalg.eigvalsh(np.asarray(p.value))[0])
-                               for p in lmi.positivity())
-    result.status = lmi_status(status, result.lmi_residual, result.min_eig_P)
-    recover(lmi, result)
-    finish_controller(result, gain_bound)
-    result.extra.update(exact=exact, multiplier=multiplier if alpha >= 1 else "diagonal",
-                        lmi_size=size, alpha_design=alpha,
-                        stability_margin=float(stability_margin))
-    result.seconds_compile, result.seconds_solve = t_comp, t_solve
+    if lmi.S.solved and L.value is not None and not sol.failed:
+        result.lmi_residual = max_eig(np.asarray(L.value, dtype=float))  # numpy re-check
+        result.min_eig_P = lmi.min_eig_P()
+    result.status = lmi_status(sol.status, result.lmi_residual, result.min_eig_P)
+    recover_into(lmi, result)
+    finish_controller(result, opts)
+    result.details.update(exact=opts.exact, lmi_size=size,
+                          multiplier=opts.multiplier if uses_lemma3(alpha) else "diagonal")
+    result.seconds_compile, result.seconds_solve = sol.seconds_compile, sol.seconds_solve
     result.seconds = time.perf_counter() - t0
     return result

@@ -1,0 +1,172 @@
+"""Sufficient robust-stability certificates of a fixed closed loop, re-checked with numpy.
+
+- ``vertex-lmi``: one common X satisfying the Lemma 2 / Lemma 3 inequality at every vertex
+  of the box (the inequality is affine in A_cl, and A_cl is affine in the box), found by
+  cutting planes;
+- ``norm-bound-lmi``: one X for A_cl0 + M F R, |δ| <= 1, by the norm bound with a
+  diagonal multiplier (Lemma 4), for boxes with too many vertices;
+- ``lyapunov-lmi``: the inequality for one certain matrix.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .defaults import CERT_TOL, CUT_ADD, CUT_INITIAL, CUT_MAX_ITER, SOLVER
+from .lmi import (
+    LyapunovBlock,
+    check_solver,
+    max_eig,
+    min_eig,
+    norm_bound_lmi,
+    positivity_matrix,
+    q_matrix,
+    recheck,
+    sector,
+    solve_problem,
+    sym,
+    uncertainty_blocks,
+    uses_lemma3,
+)
+from .lmi.check import lmi_matrices
+
+__all__ = ["Certificate", "lyapunov_test", "vertex_certificate", "norm_bound_certificate",
+           "norm_bound_matrix"]
+
+
+@dataclass
+class Certificate:
+    """A sufficient robust-stability certificate, re-checked with numpy."""
+
+    kind: str  # "vertex-lmi" | "norm-bound-lmi" | "lyapunov-lmi" | "none"
+    holds: bool
+    max_eig: float | None = None  # largest eigenvalue of the inequality, re-checked
+    min_eig_P: float | None = None  # smallest eigenvalue of X (real form), re-checked
+    P: np.ndarray | None = None
+    solver: str | None = None
+    status: str | None = None
+    iterations: int = 0
+    active_vertices: int = 0
+    seconds: float = 0.0
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        d = {"kind": self.kind, "holds": self.holds, "max_eig": self.max_eig}
+        d.update(min_eig_P=self.min_eig_P, solver=self.solver, status=self.status)
+        d.update(iterations=self.iterations, active_vertices=self.active_vertices)
+        d.update(seconds=round(self.seconds, 4), note=self.note)
+        return d
+
+
+def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
+    """max t s.t. L(A_v, X) ≼ −tI for all A_v, X ≽ tI, trace X = N; returns (X, status)."""
+    import cvxpy as cp
+
+    N = As.shape[-1]
+    V = LyapunovBlock(N, alpha)
+    t = cp.Variable()
+    cons = [*V.constraints, cp.trace(V.XR) == N, sym(V.pos) >> t * np.eye(V.pos.shape[0])]
+    for A in As:
+        L = sector(A @ V.Q, alpha)
+        cons.append(sym(L) << -t * np.eye(L.shape[0]))
+    cons.append(t <= 1)
+    prob = cp.Problem(cp.Maximize(t), cons)
+    status = solve_problem(prob, solver).status
+    return (V.value() if V.solved else None), status
+
+
+def lyapunov_test(A, alpha: float, solver: str = SOLVER) -> Certificate:
+    """Lemma 2 (α < 1) or Lemma 3 (α >= 1) LMI for one certain matrix, re-checked."""
+    t0 = time.perf_counter()
+    As = np.asarray(A, dtype=float)[None]
+    X, status = _common_lyapunov(As, alpha, check_solver(solver))
+    r = recheck(As, X, alpha)
+    return Certificate("lyapunov-lmi", r.holds, r.max_eig, r.min_eig_P, X, solver, status, 1, 1,
+                       time.perf_counter() - t0)
+
+
+def vertex_certificate(
+    As: np.ndarray,
+    alpha: float,
+    solver: str = SOLVER,
+    initial: int = CUT_INITIAL,
+    add: int = CUT_ADD,
+    max_iter: int = CUT_MAX_ITER,
+) -> Certificate:
+    """One common X for every matrix of the stack As (K, N, N), by cutting planes.
+
+    Solves on a few vertices, re-checks all of them with numpy and adds the most
+    violated, until every vertex satisfies the inequality or the LMI on the active set
+    has no strictly feasible point.  The returned max_eig is over all K vertices.
+    """
+    from .stability import matignon_margins
+
+    t0 = time.perf_counter()
+    solver = check_solver(solver)
+    As = np.asarray(As, dtype=float)
+    order = np.argsort(matignon_margins(As, alpha))
+    active = list(order[:initial])
+    X, status, r = None, "not run", recheck(As, None, alpha)
+    it = 0
+    while it < max_iter:
+        it += 1
+        X, status = _common_lyapunov(As[active], alpha, solver)
+        r = recheck(As, X, alpha)
+        tl, tp = r.tol
+        if r.holds:
+            break
+        sub_mx = r.per[active].max() if X is not None else np.inf
+        if not sub_mx < -tl or not r.min_eig_P > tp:
+            break  # no strictly feasible X even on the active subset
+        worst = [i for i in np.argsort(r.per)[::-1] if r.per[i] >= -tl and i not in active]
+        if not worst:
+            break
+        active.extend(worst[:add])
+    note = "" if r.holds else "no common Lyapunov matrix found on the vertices"
+    return Certificate("vertex-lmi", r.holds, r.max_eig, r.min_eig_P, X, solver, status, it,
+                       len(active), time.perf_counter() - t0, note)
+
+
+def norm_bound_matrix(A0, M, R, X, lam, alpha: float) -> np.ndarray:
+    """The norm-bound (Lemma 4, diagonal multiplier Λ) certificate matrix, numpy."""
+    Q = q_matrix(X, alpha)
+    Mx, Y = uncertainty_blocks(M, R @ Q, alpha)
+    return norm_bound_lmi(lmi_matrices(A0[None], X, alpha)[0], Mx, Y, np.asarray(lam))
+
+
+def norm_bound_certificate(A0, M, R, alpha: float, solver: str = SOLVER) -> Certificate:
+    """Common X for A0 + M diag(δ) R, |δ| <= 1, by the norm bound with a diagonal multiplier.
+
+    Sym(M̂ F̂ Ŷ) ≼ M̂ Λ M̂ᵀ + Ŷᵀ Λ⁻¹ Ŷ for diagonal Λ ≻ 0 commuting with F̂; Schur complement.
+    """
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    solver = check_solver(solver)
+    A0, M, R = (np.asarray(v, dtype=float) for v in (A0, M, R))
+    N, q = M.shape
+    V = LyapunovBlock(N, alpha)
+    t = cp.Variable()
+    lam = cp.Variable(2 * q if uses_lemma3(alpha) else q)
+    Mx, Y = uncertainty_blocks(M, R @ V.Q, alpha)
+    big = norm_bound_lmi(sector(A0 @ V.Q, alpha), Mx, Y, lam)
+    cons = [*V.constraints, cp.trace(V.XR) == N,
+            sym(V.pos) >> t * np.eye(V.pos.shape[0]),
+            sym(big) << -t * np.eye(big.shape[0]), lam >= 0, t <= 1]
+    prob = cp.Problem(cp.Maximize(t), cons)
+    status = solve_problem(prob, solver).status
+    holds, mx, mp = False, np.inf, -np.inf
+    if V.solved and lam.value is not None:
+        X = V.value()
+        big_np = norm_bound_matrix(A0, M, R, X, np.asarray(lam.value), alpha)
+        mx, mp = max_eig(big_np), min_eig(positivity_matrix(X))
+        holds = bool(mx < -CERT_TOL * float(np.abs(big_np).sum())
+                     and mp > CERT_TOL * float(np.abs(X).sum()))
+    else:
+        X = None
+    return Certificate("norm-bound-lmi", holds, mx, mp, X, solver, status, 1, 0,
+                       time.perf_counter() - t0,
+                       "" if holds else "norm-bound LMI has no strictly feasible point")

@@ -1,0 +1,119 @@
+"""Design options, validated once: one typed object for every method.
+
+An unknown or misspelled option is a TypeError naming it (with the closest valid name),
+whatever the method; a bad value is a ValueError naming the option.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields, replace
+
+from .. import defaults
+
+__all__ = ["DesignOptions", "Progress"]
+
+Progress = Callable[[str], None] | None
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """Every option of :func:`folmi.design`; each method reads the ones it uses.
+
+    Goals (every method): ``stability_margin`` δ (radians, the sector of α + 2δ/π),
+    ``gain_bound`` on ‖[[D_C, C_C], [B_C, A_C]]‖₂.  Verification: ``samples``, ``seed``,
+    ``vertex_limit``, ``solver``.  One-shot LMIs ("paper", "exact", "scaled", "vertex"):
+    ``margin`` (LMI ≼ −margin·I with P ≽ I), ``exact`` (exact recovery constraints),
+    ``lmi_objective``, ``compressed`` ("paper"), ``multiplier`` ("scaled"),
+    ``cut_initial`` / ``cut_add`` / ``max_rounds`` ("vertex").  "iterative": ``initial``,
+    ``search``, ``one_shot``, ``restarts``, ``max_iter``, ``stall``, ``time_limit``,
+    ``reg``, ``step``, ``screen``, ``homotopy``.  "auto": ``methods``, ``time_limit``.
+    """
+
+    solver: str = defaults.SOLVER
+    samples: int = defaults.SAMPLES
+    seed: int | None = defaults.SEED
+    vertex_limit: int = defaults.VERTEX_LIMIT
+    stability_margin: float = 0.0
+    gain_bound: float | None = None
+    margin: float | None = None  # None: LMI_MARGIN for the one-shot LMIs
+    progress: Progress = field(default=None, compare=False)
+    exact: bool = False
+    lmi_objective: str | None = None  # None: the method's own default
+    compressed: bool = True
+    multiplier: str = "block"
+    cut_initial: int = 16
+    cut_add: int = 16
+    max_rounds: int = 40
+    initial: object = None  # Controller or a sequence of them
+    search: bool = True
+    one_shot: Sequence[str] = ("paper", "scaled")
+    restarts: int = 4
+    max_iter: int = 60
+    stall: int = 3
+    time_limit: float | None = None  # None: the method's own default
+    reg: float = 1e-3
+    step: str = "auto"
+    screen: int = 3
+    homotopy: bool = True
+    methods: Sequence[str] | None = None  # "auto": None is its default sequence
+
+    def __post_init__(self) -> None:
+        sm = self.stability_margin
+        if isinstance(sm, bool) or not isinstance(sm, int | float) or not math.isfinite(sm) \
+                or sm < 0:
+            raise ValueError(f"stability_margin must be a finite number >= 0 (radians), "
+                             f"got {sm!r}")
+        g = self.gain_bound
+        if g is not None and (isinstance(g, bool) or not isinstance(g, int | float)
+                              or not math.isfinite(g) or not g > 0):
+            raise ValueError(f"gain_bound must be a finite number > 0, got {g!r}")
+        m = self.margin
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float)
+                              or not math.isfinite(m) or not m > 0):
+            raise ValueError(f"margin must be a finite number > 0, got {m!r}")
+        for name in ("samples", "vertex_limit", "cut_initial", "cut_add", "max_rounds",
+                     "restarts", "max_iter", "stall", "screen"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "vertex_limit"
+                                                                       else 0):
+                raise ValueError(f"{name} must be an integer >= "
+                                 f"{1 if name == 'vertex_limit' else 0}, got {v!r}")
+        if self.seed is not None and (isinstance(self.seed, bool)
+                                      or not isinstance(self.seed, int) or self.seed < 0):
+            raise ValueError(f"seed must be an integer >= 0 or None, got {self.seed!r}")
+        if self.time_limit is not None and not (isinstance(self.time_limit, int | float)
+                                                and self.time_limit > 0):
+            raise ValueError(f"time_limit must be > 0 seconds, got {self.time_limit!r}")
+        if self.multiplier not in ("block", "diagonal"):
+            raise ValueError(f"multiplier must be 'block' or 'diagonal', got {self.multiplier!r}")
+        if self.step not in ("auto", "joint", "alternate"):
+            raise ValueError(f"step must be 'auto', 'joint' or 'alternate', got {self.step!r}")
+        if self.lmi_objective not in (None, "feasibility", "trace", "trace+gain"):
+            raise ValueError("lmi_objective must be 'feasibility', 'trace' or 'trace+gain', "
+                             f"got {self.lmi_objective!r}")
+
+    @classmethod
+    def from_kwargs(cls, **kwargs) -> DesignOptions:
+        """Options from keyword arguments; TypeError naming an unknown one."""
+        names = {f.name for f in fields(cls)}
+        for key in kwargs:
+            if key not in names:
+                close = difflib.get_close_matches(key, sorted(names), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise TypeError(f"design() got an unknown option {key!r}{hint}")
+        return cls(**kwargs)
+
+    def with_(self, **changes) -> DesignOptions:
+        """A copy with some options changed (validated again)."""
+        return replace(self, **changes)
+
+    @property
+    def lmi_margin(self) -> float:
+        return defaults.LMI_MARGIN if self.margin is None else float(self.margin)
+
+    def say(self, message: str) -> None:
+        if self.progress is not None:
+            self.progress(message)
