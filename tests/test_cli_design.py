@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES as EX
 
 import folmi
 from folmi.cli import main
 
-EX = Path(__file__).resolve().parent.parent / "examples"
 P1 = str(EX / "paper-example-1.toml")
 
 

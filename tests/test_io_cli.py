@@ -8,13 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import folmi
 from folmi import Controller
 from folmi.cli import main
 from folmi.io import InputError, dump_controller_toml, load_controller, load_plant
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 EX1 = str(EXAMPLES / "paper-example-1.toml")
 EX2 = str(EXAMPLES / "paper-example-2.toml")
 FAST = ["--samples", "300"]

@@ -6,15 +6,14 @@ controller can stabilise must never be certified by any method.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import EXAMPLES
+from conftest import paper_plant as example
 
 import folmi
-from folmi.models import Controller, IntervalMatrix, IntervalPlant, closed_loop_batch
 from folmi.lmi import q_matrix, sector
-from folmi.models import augmented
+from folmi.models import Controller, IntervalMatrix, IntervalPlant, augmented, closed_loop_batch
 from folmi.stability import matignon_margins
 from folmi.synthesis import METHODS
 from folmi.synthesis.auto import design_auto
@@ -22,13 +21,8 @@ from folmi.synthesis.common import design_alpha
 from folmi.synthesis.iterative import design_iterative, surrogates
 from folmi.synthesis.vertex import design_vertex
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 ONE_SHOT = ("paper", "exact", "scaled", "vertex")
 ALL = (*ONE_SHOT, "iterative", "auto")
-
-
-def example(i: int) -> IntervalPlant:
-    return folmi.load_plant(EXAMPLES / f"paper-example-{i}.toml")
 
 
 def scalar(alpha: float) -> IntervalPlant:

@@ -2,22 +2,16 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cvxpy as cp
 import numpy as np
 import pytest
+from conftest import EXAMPLES as EX
+from conftest import paper_plant as example
 
 import folmi
 from folmi.cli import main
 from folmi.models import Controller, IntervalMatrix, IntervalPlant
 from folmi.synthesis.paper import PaperLMI, design_paper
-
-EX = Path(__file__).resolve().parent.parent / "examples"
-
-
-def example(i: int) -> IntervalPlant:
-    return folmi.load_plant(EX / f"paper-example-{i}.toml")
 
 
 def scalar_plant(alpha: float) -> IntervalPlant:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from . import validate
 from .errors import InputError
 from .models import Controller, IntervalMatrix, IntervalPlant
 
@@ -29,6 +30,7 @@ __all__ = [
     "write_json_atomic",
     "to_jsonable",
     "dump_controller_toml",
+    "dump_plant_toml",
 ]
 
 PLANT_KEYS = {"name", "alpha", "A", "B", "C", "description"}
@@ -131,25 +133,22 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
     for key in ("alpha", "A", "B", "C"):
         if key not in data:
             raise InputError(src, key, "missing key")
-    alpha = data["alpha"]
-    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)):
-        raise InputError(src, "alpha", f"expected a number, got {alpha!r}")
-    if not _finite(alpha) or not 0 < alpha < 2:
-        raise InputError(src, "alpha", f"must satisfy 0 < alpha < 2, got {_short(alpha)}")
+    try:
+        alpha = validate.alpha(data["alpha"])
+    except (TypeError, ValueError) as exc:
+        raise InputError(src, "alpha", str(exc).removeprefix("alpha ")) from None
     name = data.get("name", "")
     if not isinstance(name, str):
         raise InputError(src, "name", "expected a string")
     A = _interval(data["A"], src, "A")
     B = _interval(data["B"], src, "B")
     C = _matrix(data["C"], src, "C")
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise InputError(src, "A", f"must be square, got {A.shape[0]}x{A.shape[1]}")
-    if B.shape[0] != n:
-        raise InputError(src, "B", f"must have {n} rows like A, got {B.shape[0]}x{B.shape[1]}")
-    if C.shape[1] != n:
-        raise InputError(src, "C", f"must have {n} columns like A, got {C.shape[0]}x{C.shape[1]}")
-    return IntervalPlant(float(alpha), A, B, C, name or Path(src).stem)
+    try:
+        return IntervalPlant(alpha, A, B, C, name or Path(src).stem)
+    except (TypeError, ValueError) as exc:  # sizes: the model's own checks
+        key = str(exc).split(" ", 1)[0]
+        key = key if key in PLANT_KEYS else ""
+        raise InputError(src, key, str(exc).removeprefix(key).strip()) from None
 
 
 def load_plant(path: str | os.PathLike) -> IntervalPlant:
@@ -249,8 +248,33 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
     write_text_atomic(path, json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n")
 
 
+def _toml_string(text: str) -> str:
+    """A TOML basic string: quotes, backslashes and control characters escaped."""
+    out = []
+    for ch in text:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or 0x7F <= ord(ch) < 0xA0:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
 def _toml_matrix(M: np.ndarray) -> str:
     return "[" + ", ".join("[" + ", ".join(repr(float(x)) for x in row) + "]" for row in M) + "]"
+
+
+def dump_plant_toml(plant: IntervalPlant, comment: str = "") -> str:
+    """A plant file (TOML) that :func:`load_plant` reads back exactly."""
+    lines = [f"# {c}" for c in comment.splitlines()] if comment else []
+    lines += [f"name = {_toml_string(plant.name)}", f"alpha = {plant.alpha!r}",
+              f"C = {_toml_matrix(plant.C)}"]
+    for key in ("A", "B"):
+        M = getattr(plant, key)
+        lines += ["", f"[{key}]", f"lower = {_toml_matrix(M.lower)}",
+                  f"upper = {_toml_matrix(M.upper)}"]
+    return "\n".join(lines) + "\n"
 
 
 def dump_controller_toml(ctrl: Controller, comment: str = "") -> str:

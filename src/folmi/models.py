@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from . import validate
+
 __all__ = ["IntervalMatrix", "IntervalPlant", "Controller", "closed_loop", "closed_loop_batch",
            "augmented"]
 
@@ -41,12 +43,7 @@ class _ArrayValue:
 
 
 def _as_matrix(value, name: str) -> np.ndarray:
-    arr = np.array(value, dtype=float)
-    if arr.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
-    return arr
+    return validate.matrix(value, name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,10 +142,14 @@ class IntervalPlant(_ArrayValue):
     name: str = ""
 
     def __post_init__(self) -> None:
-        alpha = float(self.alpha)
-        if not np.isfinite(alpha) or not 0 < alpha < 2:
-            raise ValueError(f"alpha must satisfy 0 < alpha < 2, got {self.alpha}")
-        object.__setattr__(self, "alpha", alpha)
+        object.__setattr__(self, "alpha", validate.alpha(self.alpha))
+        for key in ("A", "B"):
+            if not isinstance(getattr(self, key), IntervalMatrix):
+                raise TypeError(f"{key} must be an IntervalMatrix, got "
+                                f"{type(getattr(self, key)).__name__} (use "
+                                "IntervalMatrix.certain(M) for a certain matrix)")
+        if not isinstance(self.name, str):
+            raise TypeError(f"name must be a string, got {type(self.name).__name__}")
         C = _as_matrix(self.C, "C")
         n = self.A.shape[0]
         if self.A.shape != (n, n):
@@ -218,6 +219,18 @@ class IntervalPlant(_ArrayValue):
     def contains(self, A, B, tol: float = 1e-12) -> bool:
         return self.A.contains(A, tol) and self.B.contains(B, tol)
 
+    def summary(self) -> dict:
+        """Name, α, sizes and number of uncertain entries (the ``plant`` object of the JSON)."""
+        return {"name": self.name, "alpha": self.alpha, "n": self.n, "l": self.l, "m": self.m,
+                "uncertain_entries": self.uncertain_entries}
+
+    def to_dict(self) -> dict:
+        """The plant-file structure (lower / upper bounds as lists of rows)."""
+        return {"name": self.name, "alpha": self.alpha,
+                "A": {"lower": self.A.lower.tolist(), "upper": self.A.upper.tolist()},
+                "B": {"lower": self.B.lower.tolist(), "upper": self.B.upper.tolist()},
+                "C": self.C.tolist()}
+
 
 @dataclass(frozen=True, eq=False)
 class Controller(_ArrayValue):
@@ -232,6 +245,11 @@ class Controller(_ArrayValue):
         D = _as_matrix(self.D_C, "D_C")
         l, m = D.shape
         if self.A_C is None or np.size(self.A_C) == 0:  # order 0: static output feedback
+            for key in ("B_C", "C_C"):
+                v = getattr(self, key)
+                if v is not None and (isinstance(v, str) or np.size(v) != 0):
+                    raise ValueError(f"{key} must be empty for a controller of order 0 "
+                                     f"(A_C is empty), got {v!r}")
             A = np.zeros((0, 0))
             B = np.zeros((0, m))
             C = np.zeros((l, 0))

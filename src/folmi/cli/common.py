@@ -68,10 +68,7 @@ def check_output(path: str | None, option: str) -> None:
 
 
 def plant_json(plant: IntervalPlant) -> dict:
-    return {
-        "name": plant.name, "alpha": plant.alpha, "n": plant.n, "l": plant.l, "m": plant.m,
-        "uncertain_entries": plant.uncertain_entries,
-    }
+    return plant.summary()
 
 
 def result_json(plant: IntervalPlant, **parts) -> dict:

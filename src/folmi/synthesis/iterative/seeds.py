@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ...defaults import SEARCH_BOUND, VERTEX_LIMIT
 from ...models import Controller, IntervalPlant, augmented
@@ -85,6 +84,8 @@ def seed_search(
     all members).  Lower orders are searched first and padded with decoupled stable modes;
     order >= 2 only polishes the padded order-1 result.
     """
+    from scipy.optimize import minimize
+
     l, m, alpha = plant.l, plant.m, plant.alpha
     scale = plant_scale(plant)
     if order >= 1:  # the best lower-order controller, padded, is a start too

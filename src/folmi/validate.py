@@ -1,0 +1,99 @@
+"""The one validator of numbers, matrices and orders at folmi's public boundary.
+
+Every function raises TypeError (wrong kind of object) or ValueError (wrong value) with a
+message that names the argument; file readers turn these into one-line input errors.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+__all__ = ["matrix", "vector", "alpha", "real", "integer"]
+
+
+def _float(value, name: str) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"{name} is too large ({str(value)[:12]}...)") from None
+
+
+def _numeric_array(value, name: str) -> np.ndarray:
+    if isinstance(value, str | bytes | bool):
+        raise TypeError(f"{name} must be numeric, got {type(value).__name__} {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real matrix of numbers") from None
+    if arr.dtype.kind not in "iuf" or arr.dtype == object:
+        kind = {"b": "booleans", "U": "strings", "S": "strings", "c": "complex numbers"}.get(
+            arr.dtype.kind, "non-numeric entries")
+        raise TypeError(f"{name} must hold real numbers, got {kind}")
+    return arr.astype(float)
+
+
+def matrix(value, name: str, rows: int | None = None, cols: int | None = None,
+           allow_empty: bool = False) -> np.ndarray:
+    """A finite real 2-D float array (a new array), or TypeError / ValueError naming it."""
+    if isinstance(value, list | tuple) and len(value) == 0:
+        value = np.zeros((0, 0))
+    arr = _numeric_array(value, name)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise ValueError(f"{name} must have {rows} rows, got shape {arr.shape}")
+    if cols is not None and arr.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns, got shape {arr.shape}")
+    if not allow_empty and arr.size == 0:
+        raise ValueError(f"{name} must not be empty, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
+    return arr
+
+
+def vector(value, name: str, n: int) -> np.ndarray:
+    """A finite real vector of n entries (any shape with n entries is flattened)."""
+    arr = _numeric_array(value, name).reshape(-1)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have {n} entries, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
+    return arr
+
+
+def real(value, name: str, low: float | None = None, high: float | None = None,
+         low_open: bool = False, high_open: bool = False) -> float:
+    """A finite real number in [low, high] (open ends on request), as float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    x = _float(value, name)
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (x <= low if low_open else x < low):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {x:g}")
+    if high is not None and (x >= high if high_open else x > high):
+        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high:g}, got {x:g}")
+    return x
+
+
+def alpha(value, name: str = "alpha") -> float:
+    """The fractional order: a real number with 0 < α < 2."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    a = _float(value, name)
+    if not math.isfinite(a) or not 0 < a < 2:
+        raise ValueError(f"{name} must satisfy 0 < alpha < 2, got {value!r}")
+    return a
+
+
+def integer(value, name: str, low: int | None = None) -> int:
+    """An integer (not a bool) >= low."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+    v = int(value)
+    if low is not None and v < low:
+        raise ValueError(f"{name} must be >= {low}, got {v}")
+    return v

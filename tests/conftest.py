@@ -1,0 +1,33 @@
+"""Shared test data: the paper's example plants and published controllers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import folmi
+from folmi import Controller, IntervalPlant
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def paper_plant(k: int) -> IntervalPlant:
+    """Example k (1: eq. 41, α = 0.75; 2: eq. 42, α = 1.2) of the paper."""
+    return folmi.load_plant(EXAMPLES / f"paper-example-{k}.toml")
+
+
+def paper_controller(table: int, nc: int, plant: IntervalPlant | None = None) -> Controller:
+    """The published controller of order nc from Table 1 or 2."""
+    return folmi.load_controller(EXAMPLES / f"paper-table-{table}-nc{nc}.toml",
+                                 plant or paper_plant(table))
+
+
+@pytest.fixture(scope="session")
+def example1() -> IntervalPlant:
+    return paper_plant(1)
+
+
+@pytest.fixture(scope="session")
+def example2() -> IntervalPlant:
+    return paper_plant(2)
