@@ -30,9 +30,9 @@ def plants(draw):
     rA = rng.uniform(0, 0.5, size=(n, n)) * (rng.random((n, n)) < 0.6)
     rB = rng.uniform(0, 0.5, size=(n, l)) * (rng.random((n, l)) < 0.6)
     alpha = draw(st.floats(0.05, 1.95))
+    name = draw(st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=8))
     return IntervalPlant(alpha, IntervalMatrix(A0 - rA, A0 + rA), IntervalMatrix(B0 - rB, B0 + rB),
-                         rng.normal(size=(m, n)), name=draw(st.text(st.characters(blacklist_categories=("Cs",)),
-                                                  min_size=1, max_size=8)))
+                         rng.normal(size=(m, n)), name=name)
 
 
 @st.composite
