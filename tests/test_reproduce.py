@@ -1,5 +1,7 @@
-"""``folmi reproduce``: every file is written, the HTML parses and is self-contained, and the
-verdicts in report.md and report.html equal those in the JSON written by the same run."""
+"""``folmi reproduce``: the paper's data come from the example files, every file is written,
+the HTML parses, is self-contained and lays out as specified, the verdicts in report.md and
+report.html equal those in the JSON of the same run, and text from the data files can form
+no link or markup in either report."""
 
 from __future__ import annotations
 
@@ -8,85 +10,147 @@ import matplotlib
 matplotlib.use("Agg")
 
 import json  # noqa: E402
+import re  # noqa: E402
+import shutil  # noqa: E402
+import struct  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import zlib  # noqa: E402
 from html.parser import HTMLParser  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+import folmi  # noqa: E402
 import folmi.synthesis  # noqa: E402
 from folmi import load_controller, load_plant  # noqa: E402
 from folmi.cli import main  # noqa: E402
-from folmi.report import EXAMPLES, ORDERS, reproduce  # noqa: E402
-from folmi.synthesis.paper import design_paper  # noqa: E402
+from folmi.io import to_jsonable  # noqa: E402
+from folmi.report import (  # noqa: E402
+    EXAMPLES,
+    ORDERS,
+    Cell,
+    Figure,
+    Figures,
+    Heading,
+    Para,
+    Table,
+    default_examples_dir,
+    link,
+    render_html,
+    render_markdown,
+    reproduce,
+    safe_url,
+    source_name,
+    spans,
+)
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
 # reduced settings; the vertex limit below 2^11 switches to the norm-bound certificate (one
 # LMI instead of the vertex cutting planes), which keeps the run at a few seconds
 FAST = ["--samples", "100", "--figure-samples", "10", "--steps", "100", "--dpi", "40",
         "--vertex-limit", "1000"]
+HOSTILE = 'Evil [x](javascript:alert(1)) "><img src=x onerror=alert(2)> &amp; *me*'
+STAND_IN = "stand-in"
 
 
 class Page(HTMLParser):
-    """Collects verdict cells (data-key), images, links, headings and table count."""
+    """Collects verdict cells (data-key), images (with the link around each), every link and
+    attribute, the text, the table wrappers and the style sheet."""
 
     def __init__(self):
         super().__init__()
         self.verdicts: dict[str, list[str]] = {}
-        self.images: list[str] = []
+        self.images: list[tuple[str, str | None, str]] = []  # (src, enclosing href, alt)
+        self.hrefs: list[str] = []
+        self.attrs: list[tuple[str, str, str | None]] = []
         self.external: list[str] = []
         self.tables = 0
+        self.wrapped_tables = 0
+        self.text: list[str] = []
+        self.style = ""
+        self.stack: list[tuple[str, dict]] = []
         self._key = None
-        self._text: list[str] = []
-        self.stack: list[str] = []
+        self._cell: list[str] = []
 
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
-        if tag not in ("img", "meta", "br"):
-            self.stack.append(tag)
+        self.attrs += [(tag, k, v) for k, v in attrs]
         if tag == "table":
             self.tables += 1
+            parent = self.stack[-1] if self.stack else ("", {})
+            self.wrapped_tables += parent[0] == "div" and parent[1].get("class") == "table-wrap"
+        if tag == "a" and "href" in a:
+            self.hrefs.append(a["href"])
         if tag == "td" and "data-key" in a:
-            self._key, self._text = a["data-key"], []
+            self._key, self._cell = a["data-key"], []
         if tag == "img":
-            self.images.append(a.get("src", ""))
-        if tag in ("link", "script") or (tag == "img" and not a["src"].startswith("data:")):
+            around = [t for t in self.stack if t[0] == "a"]
+            self.images.append((a.get("src", ""), around[-1][1].get("href") if around else None,
+                                a.get("alt", "")))
+        if tag in ("link", "script", "iframe", "object", "embed") or (
+                tag == "img" and not a.get("src", "").startswith("data:image/png;base64,")):
             self.external.append(tag)
+        if tag not in ("img", "meta", "br"):
+            self.stack.append((tag, a))
 
     def handle_endtag(self, tag):
-        assert self.stack and self.stack[-1] == tag, f"unbalanced </{tag}>"
+        assert self.stack and self.stack[-1][0] == tag, f"unbalanced </{tag}>"
         self.stack.pop()
         if tag == "td" and self._key:
-            self.verdicts.setdefault(self._key, []).append("".join(self._text).strip())
+            self.verdicts.setdefault(self._key, []).append("".join(self._cell).strip())
             self._key = None
 
     def handle_data(self, data):
+        if self.stack and self.stack[-1][0] == "style":
+            self.style += data
+            return
+        self.text.append(data)
         if self._key:
-            self._text.append(data)
+            self._cell.append(data)
+
+
+def stand_in(plant, order, opts):
+    """A best-found method for the test: the paper LMI for n_c = 0, 1, a crash for n_c = 2,
+    the exact recovery (infeasible on Example 2: no controller) for n_c = 3."""
+    if order == 2:
+        raise RuntimeError("stand-in crash\nsecond line")
+    return folmi.design(plant, order, method="exact" if order == 3 else "paper",
+                        solver=opts.solver, samples=opts.samples, seed=opts.seed,
+                        vertex_limit=opts.vertex_limit)
 
 
 @pytest.fixture(scope="module")
-def run_pending(tmp_path_factory):
-    """The CLI run with the certified-synthesis method absent (section 'pending')."""
+def run_cli(tmp_path_factory):
+    """The CLI run on both examples with the shipped example files, best section skipped."""
     out = tmp_path_factory.mktemp("reproduce") / "out"
-    with pytest.MonkeyPatch.context() as mp:
-        mp.delitem(folmi.synthesis.METHODS, "auto", raising=False)
-        assert main(["reproduce", str(out), "--quiet", *FAST]) == 0
+    assert main(["reproduce", str(out), "--quiet", "--best-method", "none", *FAST]) == 0
     return out
 
 
 @pytest.fixture(scope="module")
-def run_best(tmp_path_factory):
-    """Example 2 only, with a stand-in 'auto' method registered (paper LMI; exact for n_c=3,
-    which is infeasible here, so the 'no controller' path is exercised too)."""
+def hostile_examples(tmp_path_factory):
+    """A copy of the example files: Example 2's plant renamed to HOSTILE, and Table 2's
+    n_c = 0 gain changed from the printed -3.74 to -3.5."""
+    d = tmp_path_factory.mktemp("examples") / "examples"
+    shutil.copytree(EXAMPLES_DIR, d)
+    plant = d / "paper-example-2.toml"
+    text = plant.read_text(encoding="utf-8")
+    name = json.dumps(HOSTILE)  # a TOML basic string
+    plant.write_text(re.sub(r'^name = .*$', f"name = {name}", text, flags=re.M), "utf-8")
+    (d / "paper-table-2-nc0.toml").write_text("order = 0\nD_C = [[-3.5]]\n", "utf-8")
+    assert load_plant(plant).name == HOSTILE
+    return d
 
-    def stand_in(plant, order, **kw):
-        return design_paper(plant, order, exact=order == 3, **kw)
 
+@pytest.fixture(scope="module")
+def run_best(tmp_path_factory, hostile_examples):
+    """Example 2 only, from the modified files, with the stand-in method as 'best'."""
     out = tmp_path_factory.mktemp("reproduce-best")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setitem(folmi.synthesis.METHODS, "auto", stand_in)
-        res = reproduce(out, samples=50, figure_samples=5, steps=50, dpi=30, examples=[2])
+        mp.setitem(folmi.synthesis.METHODS, STAND_IN, stand_in)
+        res = reproduce(out, examples_dir=hostile_examples, samples=50, figure_samples=5,
+                        steps=50, dpi=30, examples=[2], best=STAND_IN)
     return out, res
 
 
@@ -102,13 +166,13 @@ def parse_html(out: Path) -> Page:
     return page
 
 
-def md_summary(out: Path) -> dict[str, str]:
+def md_summary(out: Path, best: str | None) -> dict[str, str]:
     """Verdicts from the Summary table of report.md: key -> verdict."""
     lines = (out / "report.md").read_text(encoding="utf-8").splitlines()
     start = lines.index("## Summary") + 2
     header = [c.strip() for c in lines[start].strip("|").split("|")]
-    sources = {"the paper's table (as printed)": "table", "folmi, method paper": "paper",
-               "folmi, best found (method auto)": "best"}
+    sources = {source_name(s, best): s for s in ("table", "paper", "best")}
+    assert header[:2] == ["example", "n_c"]
     found = {}
     for line in lines[start + 2:]:
         if not line.startswith("|"):
@@ -119,126 +183,291 @@ def md_summary(out: Path) -> dict[str, str]:
     return found
 
 
-def test_all_files_written(run_pending):
-    out = run_pending
+def expected_figures(ex: dict) -> set[str]:
+    """The figure files an example must have: per source, the eigenvalue figure if it has a
+    controller of the paper's figure order, two response figures if it has any of theirs."""
+    meta = next(m for m in EXAMPLES if m.number == ex["number"])
+    n, files = ex["number"], set()
+    for source in ("table", "paper", "best"):
+        orders = {e["order"] for e in ex.get(source, []) if e["controller"] is not None}
+        if meta.eigen_order in orders:
+            files.add(f"figures/figure-{meta.eigen_figure}-example-{n}-eigenvalues-{source}.png")
+        if orders & set(meta.response_orders):
+            files |= {f"figures/figure-{meta.response_figure}-example-{n}-response-{source}-"
+                      f"{member}.png" for member in ("nominal", "worst")}
+    return files
+
+
+def as_json(obj):
+    return json.loads(json.dumps(to_jsonable(obj)))
+
+
+# ---------------------------------------------------------------------------- the runs
+
+
+def test_data_come_from_the_example_files(run_cli):
+    assert default_examples_dir() == EXAMPLES_DIR.resolve()
+    res = load(run_cli)
+    assert res["settings"]["examples_dir"] == str(EXAMPLES_DIR.resolve())
+    assert [ex["number"] for ex in res["examples"]] == [1, 2]
+    for ex in res["examples"]:
+        n = ex["number"]
+        ref = load_plant(EXAMPLES_DIR / f"paper-example-{n}.toml")
+        assert ex["plant"]["name"] == ref.name and ex["plant"]["alpha"] == ref.alpha
+        assert ex["plant"]["file"] == str(EXAMPLES_DIR.resolve() / f"paper-example-{n}.toml")
+        for e in ex["table"]:
+            path = EXAMPLES_DIR / f"paper-table-{n}-nc{e['order']}.toml"
+            assert e["controller"] == as_json(load_controller(path, ref).to_dict())
+            one = json.loads((run_cli / e["file"]).read_text())
+            assert one["controller_file"] == str(EXAMPLES_DIR.resolve() / path.name)
+
+
+def test_all_files_written(run_cli):
+    out = run_cli
     res = load(out)
     for name in ("report.md", "report.html", "results.json"):
         assert (out / name).stat().st_size > 0
     listed = [f["file"] for ex in res["examples"] for f in ex["figures"]]
     assert sorted(listed) == sorted(f"figures/{p.name}" for p in (out / "figures").iterdir())
-    for fig in (1, 2, 3, 4):  # the equivalents of the paper's figures, for both sources
-        for source in ("table", "paper"):
-            assert any(f.startswith(f"figures/figure-{fig}-") and source in f for f in listed)
+    for ex in res["examples"]:
+        assert {f["file"] for f in ex["figures"]} == expected_figures(ex)
+        assert "best" not in ex
     for f in listed:
         assert (out / f).read_bytes().startswith(b"\x89PNG")
     for ex in res["examples"]:
         n = ex["number"]
-        assert (out / ex["open_loop"]["file"]).is_file()
+        one = json.loads((out / ex["open_loop"]["file"]).read_text())
+        assert one["verification"] == ex["open_loop"]["verification"]
         for source in ("table", "paper"):
             assert [e["order"] for e in ex[source]] == list(ORDERS)
             for e in ex[source]:
                 assert e["file"] == f"json/example-{n}-{source}-nc{e['order']}.json"
+                assert e["verdict"] == e["verification"]["verdict"]
                 one = json.loads((out / e["file"]).read_text())
-                assert one["verification"]["verdict"] == e["verdict"]
-                assert one["plant"]["alpha"] == ex["plant"]["alpha"]
+                assert one["verification"] == e["verification"]
+                assert one["controller"] == e["controller"]
+                assert one["plant"] == ex["plant"]
                 if source == "paper":
-                    assert one["design"]["method"] == "paper"
-                    assert one["design"]["status"] in ("feasible", "infeasible", "solver_error")
+                    assert one["design"] == e["design"] and e["design"]["method"] == "paper"
     assert not [p for p in out.rglob(".*")]  # no temporary files left behind
 
 
-def test_html_parses_and_is_self_contained(run_pending):
-    page = parse_html(run_pending)
-    res = load(run_pending)
-    n_figures = sum(len(ex["figures"]) for ex in res["examples"])
-    assert len(page.images) == n_figures
-    assert all(src.startswith("data:image/png;base64,") for src in page.images)
+def test_html_parses_is_self_contained_and_laid_out(run_cli):
+    page = parse_html(run_cli)
+    res = load(run_cli)
+    figures = [f["file"] for ex in res["examples"] for f in ex["figures"]]
     assert page.external == []
-    assert page.tables == 1 + 2 * len(res["examples"])  # summary + two tables per example
+    assert len(page.images) == len(figures)
+    # each embedded figure is a link to its PNG file beside the report
+    assert sorted(href for _, href, _ in page.images) == sorted(figures)
+    assert all(src.startswith("data:image/png;base64,") for src, _, _ in page.images)
+    # summary + per example: controllers and verdicts of the table and of the paper designs
+    assert page.tables == 1 + 4 * len(res["examples"])
+    assert page.wrapped_tables == page.tables
+    style = re.sub(r"\s+", " ", page.style)
+    assert re.search(r"\.table-wrap \{[^}]*overflow-x: auto", style)
+    assert re.search(r"\.matrix[^{]*\{[^}]*white-space: nowrap", style)
+    assert re.search(r"figure img \{[^}]*width: 100%", style)
+    for href in page.hrefs:
+        assert safe_url(href) == href and (run_cli / href).exists(), href
 
 
-def test_report_verdicts_equal_json(run_pending):
-    out = run_pending
+def test_report_verdicts_equal_json(run_cli):
+    out = run_cli
     verdicts = load(out)["verdicts"]
+    assert set(verdicts) == {f"ex{n}/open-loop" for n in (1, 2)} | {
+        f"ex{n}/{s}/nc{k}" for n in (1, 2) for s in ("table", "paper") for k in ORDERS}
     page = parse_html(out)
-    assert page.verdicts, "no verdict cells found"
-    for key, cells in page.verdicts.items():
-        assert cells == [verdicts[key]] * len(cells), key
-    for key in verdicts:
-        if "open-loop" not in key:
-            assert len(page.verdicts[key]) == 2, key  # summary table and the example's table
-    md = md_summary(out)
-    for key, verdict in md.items():
-        if "/best/" in key:
-            assert verdict == "pending"
-        else:
-            assert verdict == verdicts[key], key
-    assert len(md) == 2 * len(ORDERS) * 3
-    # each verdict is the verification's, as stored in the per-design JSON file
+    expected = {k: [v, v] for k, v in verdicts.items() if "open-loop" not in k}
+    assert page.verdicts == expected  # summary table and the example's table
+    md = md_summary(out, None)
+    assert md == {k: v for k, v in verdicts.items() if "open-loop" not in k}
     for ex in load(out)["examples"]:
         for source in ("table", "paper"):
             for e in ex[source]:
                 assert verdicts[e["key"]] == e["verification"]["verdict"]
 
 
-def test_pending_section_and_the_numbers_of_this_run(run_pending):
-    text = (run_pending / "report.md").read_text(encoding="utf-8")
-    assert text.count("Pending: method `auto`") == 2
-    res = load(run_pending)
-    assert res["settings"]["samples"] == 100 and not res["settings"]["best_available"]
+def test_the_numbers_of_this_run(run_cli):
+    text = (run_cli / "report.md").read_text(encoding="utf-8")
+    html = "".join(parse_html(run_cli).text)
+    res = load(run_cli)
+    assert res["settings"]["samples"] == 100 and res["settings"]["best_method"] is None
+    assert text.count("Skipped in this run (`--best-method none`)") == 2
     assert set(res["verdicts"].values()) <= {"certified", "violated", "inconclusive"}
     for ex in res["examples"]:
         v = ex["open_loop"]["verification"]
-        assert f"worst μ = {v['worst_margin']:.4f} rad ({v['worst_member']})" in text
+        line = f"worst μ = {v['worst_margin']:.4f} rad ({v['worst_member']})"
+        assert line in text and line in html
         for e in ex["paper"]:
             assert f"{e['design']['lmi_residual']:.3e}" in text
-        assert f"{len(ex['figures'])}" and all(f["caption"] in text for f in ex["figures"])
+            assert f"{e['design']['lmi_residual']:.3e}" in html
+        captions = [f["caption"] for f in ex["figures"]]
+        assert len(captions) == len(expected_figures(ex))
+        for c in captions:  # in report.md as Markdown text (| escaped), in emphasis
+            assert f"*{c}*".replace("|", "\\|") in text and c in html
+        meta = next(m for m in EXAMPLES if m.number == ex["number"])
+        assert all(f"| {p} |" in text for p in meta.printed_D_C)
+    assert "differs from the printed value" not in text
     assert "Errata that affected this computation" in text and "R_B T4" in text
 
 
-def test_best_section_with_a_registered_method(run_best):
+def test_best_section_and_modified_files(run_best):
     out, res = run_best
-    assert [ex["number"] for ex in res.results["examples"]] == [2]
-    assert res.results["settings"]["best_available"]
+    r = res.results
+    assert [ex["number"] for ex in r["examples"]] == [2]
+    assert r["settings"]["best_method"] == STAND_IN
     verdicts = res.verdicts
+    assert verdicts["ex2/best/nc2"] == "error"
     assert verdicts["ex2/best/nc3"] == "no controller"  # exact recovery: infeasible here
-    assert {verdicts[f"ex2/best/nc{k}"] for k in (0, 1, 2)} <= {"certified", "violated",
-                                                                 "inconclusive"}
+    assert {verdicts[f"ex2/best/nc{k}"] for k in (0, 1)} <= {"certified", "violated",
+                                                             "inconclusive"}
+    best = r["examples"][0]["best"]
+    assert best[2]["error"] == "RuntimeError: stand-in crash"
+    assert json.loads((out / best[2]["file"]).read_text())["design"]["status"] == "error"
+    assert best[3]["controller"] is None and best[3]["verification"] is None
     page = parse_html(out)
-    for key, cells in page.verdicts.items():
-        assert cells == [verdicts[key]] * len(cells), key
-    md = md_summary(out)
-    assert {k: v for k, v in md.items()} == {k: verdicts[k] for k in md}
-    files = [f["file"] for f in res.results["examples"][0]["figures"]]
-    assert "figures/figure-3-example-2-eigenvalues-best.png" not in files  # n_c = 3: none
-    assert "figures/figure-4-example-2-response-best-worst.png" in files
-    assert "Pending" not in (out / "report.md").read_text(encoding="utf-8")
+    assert page.verdicts == {k: [v, v] for k, v in verdicts.items() if "open-loop" not in k}
+    assert page.tables == 1 + 6
+    md = md_summary(out, STAND_IN)
+    assert md == {k: v for k, v in verdicts.items() if "open-loop" not in k}
+    ex = r["examples"][0]
+    assert {f["file"] for f in ex["figures"]} == expected_figures(ex)
+    assert "figures/figure-4-example-2-response-best-worst.png" in {f["file"]
+                                                                   for f in ex["figures"]}
+    written = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
+    assert sorted(res.files) == sorted(written)
+    # the modified table file is what the run used, and the report says it differs
+    assert ex["table"][0]["controller"]["D_C"] == [[-3.5]]
+    text = (out / "report.md").read_text(encoding="utf-8")
+    assert "differs from the printed value for n_c = 0: the run used the files" in text
+    assert "D_C = `-3.5`" in text
 
 
-def test_embedded_paper_data_equals_the_example_files():
-    for ex in EXAMPLES:
-        plant = ex.load_plant()
-        ref = load_plant(EXAMPLES_DIR / f"paper-example-{ex.number}.toml")
-        assert plant.alpha == ref.alpha
-        for a, b in ((plant.A, ref.A), (plant.B, ref.B)):
-            assert np.array_equal(a.lower, b.lower) and np.array_equal(a.upper, b.upper)
-        assert np.array_equal(plant.C, ref.C)
-        for nc in ORDERS:
-            c = ex.published_controller(nc, plant)
-            r = load_controller(EXAMPLES_DIR / f"paper-table-{ex.number}-nc{nc}.toml", ref)
-            for name in ("A_C", "B_C", "C_C", "D_C"):
-                assert np.array_equal(getattr(c, name), getattr(r, name)), (ex.number, nc)
+def test_data_text_forms_no_link_or_markup(run_best):
+    out, res = run_best
+    assert res.results["examples"][0]["plant"]["name"] == HOSTILE
+    page = parse_html(out)
+    assert HOSTILE in "".join(page.text)  # shown as text ...
+    assert len([alt for _, _, alt in page.images if HOSTILE in alt]) == len(page.images) > 0
+    assert not [(t, k) for t, k, _ in page.attrs if k.startswith("on")]  # ... no break-out
+    assert page.external == []
+    assert page.hrefs and all(safe_url(h) == h and not h.startswith("javascript")
+                              for h in page.hrefs)
+    urls = [v or "" for _, k, v in page.attrs if k in ("href", "src", "action", "formaction")]
+    assert len(urls) > len(page.images) and not [u for u in urls if "javascript" in u.lower()]
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "[x](javascript" not in md and "\\[x\\](javascript:alert(1))" in md
+    assert md.count("<img") == md.count("\\<img") > 0
+    assert "*me*" not in md and "\\*me\\*" in md
+    assert "&amp;" not in md.replace("\\&amp;", "")
 
 
-def test_reproduce_bad_input(tmp_path, capsys):
+# ------------------------------------------------------------------------ the rendering
+
+
+def tiny_png(path: Path) -> None:
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data)))
+
+    ihdr = struct.pack(">IIBBBBB", 3, 2, 8, 2, 0, 0, 0)
+    raw = zlib.compress(b"".join(b"\x00" + b"\xff" * 9 for _ in range(2)))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", raw)
+                     + chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("url, ok", [
+    ("figures/a.png", True), ("results.json", True), ("json/", True), ("#summary", True),
+    ("https://example.org/x?a=1", True), ("HTTP://example.org", True),
+    ("javascript:alert(1)", False), ("JavaScript:alert(1)", False),
+    (" javascript:alert(1)", False), ("java\tscript:alert(1)", False),
+    ("data:text/html,<b>x</b>", False), ("file:///etc/passwd", False),
+    ("//evil.example", False), ("\\\\evil.example", False), ("vbscript:x", False),
+    ("a:b/c", False), ("http:evil", False), ("", False),
+])
+def test_safe_url(url, ok):
+    assert safe_url(url) == (url if ok else "")
+
+
+def test_rendering_escapes_data_and_drops_unsafe_links(tmp_path):
+    (tmp_path / "figures").mkdir()
+    png = "figures/x.png"
+    tiny_png(tmp_path / png)
+    bad = 'a"b<c>[x](javascript:alert(1))'
+    blocks = [
+        Heading(2, bad),
+        Para(spans("text ", link("evil", "javascript:alert(1)"), " ",
+                   link(bad, "data:text/html,x"), " ", link("fine", "figures/x.png"))),
+        Table(["h" + bad], [[Cell(bad), Cell(bad, "verdict", bad),
+                             Cell("m", "matrices", parts=(("A_C", "[1 2]; [3 4]"),))]]),
+        Figures([Figure(png, bad, bad), Figure("javascript:alert(1)", "c", "a")]),
+    ]
+    (tmp_path / "javascript:alert(1)").write_bytes((tmp_path / png).read_bytes())
+    text = render_html(blocks, tmp_path, bad)
+    page = Page()
+    page.feed(text)
+    page.close()
+    assert page.stack == []
+    assert page.hrefs == ["figures/x.png", "figures/x.png"]  # the link span and the figure
+    assert [href for _, href, _ in page.images] == [png, None]
+    assert [alt for _, _, alt in page.images] == [bad, "a"]
+    assert page.verdicts == {bad: [bad]}
+    # title, heading, link text, header, two cells, caption
+    assert "".join(page.text).count(bad) == 7
+    assert not [k for _, k, _ in page.attrs if k.startswith("on")]
+    assert "<title>a&#34;b&lt;c&gt;" in text and '<td class="matrices"><span class="matrix">' \
+        in text
+    md = render_markdown(blocks)
+    assert "](javascript" not in md.replace("\\](javascript", "") and "](data:" not in md
+    assert "[fine](figures/x.png)" in md and "[![" in md
+    assert "a\"b\\<c>\\[x\\](javascript:alert(1))" in md
+    assert "A_C = `[1 2]; [3 4]`" in md
+
+
+# ---------------------------------------------------------------------------- bad input
+
+
+def test_reproduce_bad_input(tmp_path, capsys, hostile_examples):
     f = tmp_path / "file"
     f.write_text("x")
-    assert main(["reproduce", str(f)]) == 2
-    assert main(["reproduce", str(tmp_path / "a" / "b")]) == 2
-    assert main(["reproduce", str(tmp_path / "o"), "--samples", "-1"]) == 2
-    assert main(["reproduce", str(tmp_path / "o"), "--solver", "NOPE"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 4 and all(line.startswith("folmi reproduce: ") for line in err)
-    assert not (tmp_path / "o").exists() and not (tmp_path / "a").exists()
+    out = tmp_path / "o"
+    missing = tmp_path / "examples-missing-one"
+    shutil.copytree(hostile_examples, missing)
+    (missing / "paper-table-1-nc2.toml").unlink()
+    swapped = tmp_path / "examples-swapped"
+    shutil.copytree(EXAMPLES_DIR, swapped)
+    shutil.copy(swapped / "paper-table-2-nc0.toml", swapped / "paper-table-2-nc1.toml")
+    cases = [
+        ([str(f)], f"{f}: exists and is not a folder"),
+        ([str(tmp_path / "a" / "b")], "parent folder"),
+        ([str(out), "--samples", "-1"], "--samples: must be >= 0, got -1"),
+        ([str(out), "--solver", "NOPE"], "--solver: 'NOPE' is not installed"),
+        ([str(out), "--best-method", "nope"], "--best-method: unknown method 'nope'"),
+        ([str(out), "--examples", str(tmp_path / "nowhere")],
+         f"{tmp_path / 'nowhere'}: examples folder not found"),
+        ([str(out), "--examples", str(missing)],
+         f"{missing / 'paper-table-1-nc2.toml'}: file not found (Table 1, n_c = 2)"),
+        ([str(out), "--examples", str(swapped)],
+         f"{swapped / 'paper-table-2-nc1.toml'}: order: expected 1, got 0"),
+    ]
+    for argv, message in cases:
+        assert main(["reproduce", *argv]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("folmi reproduce: ") and message in err[0]
+    assert not out.exists() and not (tmp_path / "a").exists()
     with pytest.raises(ValueError):
-        reproduce(tmp_path / "o", examples=[3])
+        reproduce(out, examples=[3])
+    with pytest.raises(ValueError, match="unknown method"):
+        reproduce(out, best="nope")
+    with pytest.raises(folmi.InputError, match="paper-table-1-nc2.toml"):
+        reproduce(out, examples_dir=missing)
+    assert not out.exists()
+
+
+def test_report_module_imports_no_matplotlib():
+    code = ("import sys, folmi.report, folmi.cli.reproduce; "
+            "print(sorted(m for m in ('matplotlib', 'cvxpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"

@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,12 +52,18 @@ class Certificate:
     active_vertices: int = 0
     seconds: float = 0.0
     note: str = ""
+    multiplier: np.ndarray | None = None  # norm-bound: the diagonal of Λ
+    rigorous: bool = False  # every rounding error bounded (lmi.rigorous)
+    bound: float | None = None  # largest rigorous shift used by the definiteness proofs
+    solvers_tried: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        d = {"kind": self.kind, "holds": self.holds, "max_eig": self.max_eig}
+        d = {"kind": self.kind, "holds": self.holds, "max_eig": self.max_eig,
+             "rigorous": self.rigorous, "bound": self.bound}
         d.update(min_eig_P=self.min_eig_P, solver=self.solver, status=self.status)
         d.update(iterations=self.iterations, active_vertices=self.active_vertices)
-        d.update(seconds=round(self.seconds, 4), note=self.note)
+        d.update(seconds=round(self.seconds, 4), note=self.note,
+                 solvers_tried=list(self.solvers_tried))
         return d
 
 
@@ -169,4 +175,136 @@ def norm_bound_certificate(A0, M, R, alpha: float, solver: str = SOLVER) -> Cert
         X = None
     return Certificate("norm-bound-lmi", holds, mx, mp, X, solver, status, 1, 0,
                        time.perf_counter() - t0,
-                       "" if holds else "norm-bound LMI has no strictly feasible point")
+                       "" if holds else "norm-bound LMI has no strictly feasible point",
+                       multiplier=None if lam.value is None else np.asarray(lam.value))
+
+
+# ---------------------------------------------------------------- rigorous re-checks
+@dataclass(frozen=True)
+class RigorousCheck:
+    """The outcome of a rigorous check: holds, the largest shift (bound) used, failures."""
+
+    holds: bool
+    bound: float  # largest Rump shift c over the matrices tested (their units)
+    failed: int  # how many matrices could not be proved definite
+    checked: int
+    note: str = ""
+
+
+def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
+                          X: np.ndarray, alpha: float, chunk: int = 4096) -> RigorousCheck:
+    """Prove L(A_cl,v, X) ≺ 0 at every vertex and X ≻ 0 with every rounding error bounded.
+
+    ``Av``, ``Bv`` (V, n, n), (V, n, l) are the exact vertices (entries equal to the
+    bounds), the closed loop is formed in ball arithmetic from the exact controller, and
+    the Lemma 2 / 3 matrix with the exact θ(α).
+    """
+    from .lmi.rigorous import (
+        ball,
+        bmatmul,
+        q_ball,
+        rigorous_sector,
+        spd_proof,
+    )
+    from .models import augmented
+
+    X = np.asarray(X)
+    if not np.all(np.isfinite(X)):
+        return RigorousCheck(False, np.inf, len(Av), len(Av), "X is not finite")
+    pos = spd_proof(ball(positivity_matrix(X)))
+    if not pos.ok[0]:
+        return RigorousCheck(False, float(pos.shift[0]), len(Av), len(Av),
+                             "X is not proved positive definite")
+    Q = q_ball(X, alpha)
+    K = ball(controller.matrix())
+    failed, bound = 0, float(pos.shift[0])
+    for start in range(0, len(Av), chunk):
+        sl = slice(start, start + chunk)
+        Ah, Bh, Ch = augmented(Av[sl], Bv[sl], C, controller.order)
+        Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(K, ball(Ch)))  # eq. (20), exact inputs
+        L = rigorous_sector(bmatmul(Acl, Q), alpha)
+        proof = spd_proof(-L)
+        failed += int(np.count_nonzero(~proof.ok))
+        bound = max(bound, float(np.max(proof.shift)))
+    return RigorousCheck(failed == 0, bound, failed, len(Av),
+                         "" if failed == 0 else f"{failed} vertices not proved")
+
+
+def exact_box_factors(plant, controller):
+    """(A_cl0 ball, M, R(K) ball) of a box that contains the plant's box exactly.
+
+    Midpoints are rounded; each radius is enlarged to cover max(upper − mid, mid − lower)
+    and split as s·s with s = fl(√(r(1 + 8u))), so s² >= the needed radius.
+    """
+    from .lmi.rigorous import U, ball, bmatmul
+    from .models import augmented
+
+    n, l, nc = plant.n, plant.l, controller.order
+    N = n + nc
+    cols_M, rows_R0, rows_Rb = [], [], []
+    mids = []
+    for X, is_A in ((plant.A, True), (plant.B, False)):
+        mid = (X.lower + X.upper) / 2
+        need = np.maximum(X.upper - mid, mid - X.lower) * (1 + 4 * U)
+        mids.append(mid)
+        for i, j in X.uncertain_indices:
+            s = np.sqrt(need[i, j] * (1 + 8 * U))
+            m = np.zeros(N)
+            m[i] = s
+            cols_M.append(m)
+            r0, rb = np.zeros(N), np.zeros(l + nc)
+            if is_A:
+                r0[j] = s
+            else:
+                rb[j] = s
+            rows_R0.append(r0)
+            rows_Rb.append(rb)
+    A0, B0 = mids
+    M = np.array(cols_M).T.reshape(N, -1)
+    R0 = np.array(rows_R0).reshape(-1, N)
+    Rb = np.array(rows_Rb).reshape(-1, l + nc)
+    Ah, Bh, Ch = augmented(A0[None], B0[None], plant.C, nc)
+    K = ball(controller.matrix())
+    A_cl0 = ball(Ah[0]) + bmatmul(ball(Bh[0]), bmatmul(K, ball(Ch)))
+    R = ball(R0) + bmatmul(ball(Rb), bmatmul(K, ball(Ch)))
+    return A_cl0, M, R
+
+
+def rigorous_norm_bound_check(plant, controller, X: np.ndarray, lam: np.ndarray,
+                              alpha: float) -> RigorousCheck:
+    """Prove the norm-bound certificate (Lemma 4, diagonal Λ) for the exact box and loop."""
+    from .lmi.rigorous import (
+        ball,
+        block,
+        bmatmul,
+        cos_sin_ball,
+        q_ball,
+        rigorous_sector,
+        spd_proof,
+    )
+
+    X, lam = np.asarray(X), np.asarray(lam, dtype=float)
+    pos = spd_proof(ball(positivity_matrix(X)))
+    if not pos.ok[0]:
+        return RigorousCheck(False, float(pos.shift[0]), 1, 1, "X is not proved positive definite")
+    A_cl0, M, R = exact_box_factors(plant, controller)
+    Q = q_ball(X, alpha)
+    L0 = rigorous_sector(bmatmul(A_cl0, Q), alpha)
+    Y = bmatmul(R, Q)
+    if uses_lemma3(alpha):
+        c, s = cos_sin_ball(alpha)
+        Mb = ball(M)
+        Mx = block([[Mb.scale(s), -Mb.scale(c)], [Mb.scale(c), Mb.scale(s)]])  # Θ ⊗ M
+        Z = ball(np.zeros(Y.mid.shape))
+        Y = block([[Y, Z], [Z, Y]])  # I₂ ⊗ (R Q)
+    else:
+        Mx = ball(M)
+    if lam.shape != (Mx.mid.shape[1],):
+        return RigorousCheck(False, np.inf, 1, 1, "multiplier has the wrong size")
+    Lam = ball(np.diag(lam))
+    top = L0 + bmatmul(bmatmul(Mx, Lam), Mx.T)
+    big = block([[top, Y.T], [Y, -Lam]])
+    proof = spd_proof(-big)
+    ok = bool(proof.ok[0])
+    return RigorousCheck(ok, max(float(proof.shift[0]), float(pos.shift[0])), 0 if ok else 1,
+                         1, "" if ok else "norm-bound matrix not proved negative definite")

@@ -106,13 +106,20 @@ class IntervalMatrix(_ArrayValue):
         )
 
     def from_signs(self, delta: np.ndarray) -> np.ndarray:
-        """Members A0 + Σ δ_ij γ_ij e_i e_jᵀ for δ of shape (K, k) in [-1, 1]: (K, r, c)."""
+        """Members A0 + Σ δ_ij γ_ij e_i e_jᵀ for δ of shape (K, k) in [-1, 1]: (K, r, c).
+
+        δ = ±1 gives the exact upper / lower bound and every member is clipped into
+        [lower, upper], so no member lies outside the box by rounding.
+        """
         delta = np.atleast_2d(np.asarray(delta, dtype=float))
         out = np.repeat(self.midpoint[None], delta.shape[0], axis=0)
         idx = self.uncertain_indices
         if idx.size:
-            rad = self.radius[idx[:, 0], idx[:, 1]]
-            out[:, idx[:, 0], idx[:, 1]] += delta * rad
+            i, j = idx[:, 0], idx[:, 1]
+            lo, hi = self.lower[i, j], self.upper[i, j]
+            vals = np.clip(self.midpoint[i, j] + delta * self.radius[i, j], lo, hi)
+            vals = np.where(delta >= 1, hi, np.where(delta <= -1, lo, vals))
+            out[:, i, j] = vals
         return out
 
     def vertices(self) -> np.ndarray:
@@ -122,7 +129,8 @@ class IntervalMatrix(_ArrayValue):
     def sample(self, count: int, seed: int | np.random.Generator | None = 0) -> np.ndarray:
         """``count`` members drawn uniformly from the box, shape (count, r, c)."""
         rng = np.random.default_rng(seed)
-        return rng.uniform(self.lower, self.upper, size=(count, *self.shape))
+        out = rng.uniform(self.lower, self.upper, size=(count, *self.shape))
+        return np.clip(out, self.lower, self.upper)  # uniform() may round onto upper + ulp
 
 
 def sign_patterns(k: int) -> np.ndarray:

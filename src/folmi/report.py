@@ -1,45 +1,76 @@
 """``folmi reproduce``: the paper's numerical section (Section 4) regenerated and checked.
 
 For both examples: the paper's table with folmi's verdict on each published controller,
-folmi's own ``paper``-method designs for n_c = 0..3, folmi's best certified designs (method
-``auto``, when the certified-synthesis methods are registered), the equivalents of Figures
-1-4, and the errata that affected the computation.  Everything is computed in the run;
-nothing is read from an earlier one.  Output: ``report.md``, ``report.html`` (self-contained,
-figures embedded), ``figures/*.png``, ``json/*.json`` and ``results.json`` (all of it).
+folmi's own ``paper``-method designs for n_c = 0..3, folmi's best designs (method ``auto``
+unless told otherwise), the equivalents of Figures 1-4, and the errata that affected the
+computation.  The paper's plants and controllers are read from the example files
+(``examples/paper-example-N.toml``, ``examples/paper-table-N-ncK.toml``); everything else
+is computed in the run.  Output: ``report.md``, ``report.html`` (self-contained, figures
+embedded), ``figures/*.png``, ``json/*.json`` and ``results.json`` (all of it).
+
+Only the public API is used: :func:`folmi.design`, :func:`folmi.verify` and the JSON dicts
+of their results, :mod:`folmi.io`, :mod:`folmi.plotting` and :mod:`folmi.defaults`.
 """
 
 from __future__ import annotations
 
 import base64
-import html
+import functools
 import platform
 import re
+import struct
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, ClassVar
+from urllib.parse import urlsplit
 
+import jinja2
 import numpy as np
 
-from .io import controller_from_dict, plant_from_dict, write_json_atomic, write_text_atomic
-from .models import Controller, IntervalPlant
-from .stability import DEFAULT_SAMPLES, DEFAULT_VERTEX_LIMIT, Verification, verify
+from .defaults import FIGURE_SAMPLES, SAMPLES, SEED, SOLVER, VERTEX_LIMIT
+from .io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
 
-__all__ = ["PAPER", "PaperExample", "EXAMPLES", "ReproduceResult", "reproduce", "best_method"]
+if TYPE_CHECKING:
+    from .models import Controller, IntervalPlant
+
+__all__ = [
+    "PAPER",
+    "PaperExample",
+    "EXAMPLES",
+    "ORDERS",
+    "ReproduceResult",
+    "default_examples_dir",
+    "paper_files",
+    "reproduce",
+    "render_markdown",
+    "render_html",
+    "safe_url",
+]
 
 PAPER = ("Badri & Sojoodi, \"Robust Stabilization of Fractional-order Interval Systems via "
          "Dynamic Output Feedback: An LMI Approach\"")
+ORDERS = (0, 1, 2, 3)
+
+
+def default_examples_dir() -> Path:
+    """The repository's ``examples/`` folder (beside ``src/``, as in the editable install)."""
+    import folmi
+
+    return Path(folmi.__file__).resolve().parents[2] / "examples"
 
 
 @dataclass(frozen=True)
 class PaperExample:
-    """One example of the paper's Section 4: the plant and the table, as printed."""
+    """What the report says about one example of Section 4, besides the matrices (which are
+    read from the example files)."""
 
     number: int
     theorem: int
     equation: int
-    plant: dict  # plant-file structure (interface.md)
-    published: dict[int, dict]  # n_c -> controller-file structure, values as printed
+    printed_D_C: tuple[str, ...]  # D_C of Table N for n_c = 0..3, digits as printed
     eigen_figure: int
     eigen_order: int  # the controller order of the paper's eigenvalue figure
     response_figure: int
@@ -52,11 +83,12 @@ class PaperExample:
     def table(self) -> int:
         return self.number
 
-    def load_plant(self) -> IntervalPlant:
-        return plant_from_dict(self.plant, f"paper example {self.number}")
+    @property
+    def plant_file(self) -> str:
+        return f"paper-example-{self.number}.toml"
 
-    def published_controller(self, order: int, plant: IntervalPlant) -> Controller:
-        return controller_from_dict(self.published[order], f"paper table {self.table}", plant)
+    def controller_file(self, order: int) -> str:
+        return f"paper-table-{self.table}-nc{order}.toml"
 
 
 _COMMON_ERRATA = (
@@ -81,54 +113,19 @@ _THEOREM_2_ERRATA = _COMMON_ERRATA + (
 
 EXAMPLES: tuple[PaperExample, ...] = (
     PaperExample(
-        number=1, theorem=1, equation=41,
-        plant={
-            "name": "Example 1 of the paper (eq. 41)", "alpha": 0.75, "C": [[1.0, 0.0, 1.0]],
-            "A": {"lower": [[2.0, -8.0, 1.0], [9.0, 6.0, 1.0], [1.0, 2.0, -1.0]],
-                  "upper": [[2.5, -7.0, 1.5], [9.5, 6.5, 1.5], [1.5, 2.5, -0.5]]},
-            "B": {"lower": [[1.0], [-1.0], [0.0]], "upper": [[1.5], [-0.6], [0.0]]},
-        },
-        published={
-            0: {"order": 0, "D_C": [[-24.86]]},
-            1: {"order": 1, "A_C": [[-5.55]], "B_C": [[-0.43]], "C_C": [[-1.25]],
-                "D_C": [[-26.55]]},
-            2: {"order": 2, "A_C": [[-3.80, -0.00], [-0.35, -3.73]], "B_C": [[0.32], [0.31]],
-                "C_C": [[-1.05, -1.08]], "D_C": [[-25.22]]},
-            3: {"order": 3,
-                "A_C": [[-3.46, 0.00, 0.00], [-0.45, -3.50, 0.00], [-0.38, -0.45, -3.48]],
-                "B_C": [[0.17], [0.25], [0.24]], "C_C": [[-1.13, -1.30, -1.23]],
-                "D_C": [[-26.44]]},
-        },
+        number=1, theorem=1, equation=41, printed_D_C=("−24.86", "−26.55", "−25.22", "−26.44"),
         eigen_figure=1, eigen_order=2, response_figure=2, response_orders=(0, 1),
         t_final=5.0, errata=_THEOREM_1_ERRATA,
     ),
     PaperExample(
-        number=2, theorem=2, equation=42,
-        plant={
-            "name": "Example 2 of the paper (eq. 42)", "alpha": 1.2, "C": [[1.0, 0.0, -1.0]],
-            "A": {"lower": [[-1.1, -1.5, 3.0], [0.8, -2.6, 0.7], [-1.4, -4.0, -1.2]],
-                  "upper": [[-0.9, -1.0, 4.0], [1.2, -2.0, 1.3], [-1.0, -3.0, -0.8]]},
-            "B": {"lower": [[1.0], [1.9], [0.9]], "upper": [[1.1], [2.0], [1.0]]},
-        },
-        published={
-            0: {"order": 0, "D_C": [[-3.74]]},
-            1: {"order": 1, "A_C": [[-0.1453]], "B_C": [[-0.0016]], "C_C": [[-0.1198e-3]],
-                "D_C": [[-1.41]]},
-            2: {"order": 2, "A_C": [[-0.1389, -0.0005], [-0.0005, -0.1389]],
-                "B_C": [[0.0032], [0.0042]], "C_C": [[-0.23e-3, -0.24e-3]], "D_C": [[-1.429]]},
-            3: {"order": 3,
-                "A_C": [[-0.1334, -0.0004, -0.0006], [-0.0006, -0.1332, -0.0006],
-                        [-0.0005, -0.0003, -0.1333]],
-                "B_C": [[0.0060], [0.0038], [0.0060]],
-                "C_C": [[-0.4079e-3, -0.2881e-3, -0.3544e-3]], "D_C": [[-1.4236]]},
-        },
+        number=2, theorem=2, equation=42, printed_D_C=("−3.74", "−1.41", "−1.429", "−1.4236"),
         eigen_figure=3, eigen_order=3, response_figure=4, response_orders=(0, 1, 3),
         t_final=10.0, errata=_THEOREM_2_ERRATA,
-        notes=("Table 2 prints C_C with a common factor × 10⁻³; the values are read with it.",),
+        notes=("Table 2 prints C_C with a common factor × 10⁻³; the files hold the values "
+               "with it.",),
     ),
 )
 
-ORDERS = (0, 1, 2, 3)
 SOURCES = {
     "table": "the paper's table (as printed)",
     "paper": "folmi, method paper",
@@ -141,25 +138,44 @@ def source_name(source: str, best: str | None = "auto") -> str:
     return SOURCES[source].format(best=best)
 
 
-def best_method() -> str | None:
-    """'auto' if the certified-synthesis methods are registered in folmi.synthesis, else None."""
+def _chosen(examples: Sequence[int] | None) -> list[PaperExample]:
+    known = [ex.number for ex in EXAMPLES]
+    wanted = known if examples is None else sorted(set(examples))
+    if not wanted or any(n not in known for n in wanted):
+        raise ValueError(f"examples must be among {known}, got {list(examples or [])}")
+    return [ex for ex in EXAMPLES if ex.number in wanted]
+
+
+def paper_files(examples_dir: str | Path, examples: Sequence[int] | None = None
+                ) -> list[tuple[Path, str]]:
+    """The files a run reads, with what each holds: (path, description)."""
+    d = Path(examples_dir)
+    out = []
+    for ex in _chosen(examples):
+        out.append((d / ex.plant_file, f"the plant of Example {ex.number}, eq. ({ex.equation})"))
+        out += [(d / ex.controller_file(nc), f"Table {ex.table}, n_c = {nc}") for nc in ORDERS]
+    return out
+
+
+def registered_methods() -> list[str]:
+    """The synthesis methods :func:`folmi.design` accepts."""
     from .synthesis import METHODS
 
-    return "auto" if "auto" in METHODS else None
+    return sorted(METHODS)
 
 
 # ------------------------------------------------------------------------------ results
 
 
-def _plant_json(plant: IntervalPlant) -> dict:
-    return {"name": plant.name, "alpha": plant.alpha, "n": plant.n, "l": plant.l,
-            "m": plant.m, "uncertain_entries": plant.uncertain_entries}
+def _plant_json(plant: IntervalPlant, file: Path) -> dict:
+    return {"name": plant.name, "file": str(file), "alpha": plant.alpha, "n": plant.n,
+            "l": plant.l, "m": plant.m, "uncertain_entries": plant.uncertain_entries}
 
 
-def _envelope(plant: IntervalPlant, **parts) -> dict:
+def _envelope(plant: IntervalPlant, file: Path, **parts: Any) -> dict:
     from . import __version__
 
-    out = {"folmi_version": __version__, "plant": _plant_json(plant)}
+    out = {"folmi_version": __version__, "plant": _plant_json(plant, file)}
     out.update(parts)
     return out
 
@@ -169,11 +185,11 @@ class Entry:
     """One controller of one example: where it came from, its verification, its JSON file."""
 
     key: str  # e.g. "ex1/table/nc2"
-    source: str  # table | paper | best
+    source: str  # table | paper | best | open-loop
     order: int
-    controller: Controller | None
-    verification: Verification | None
-    design: dict | None = None  # the "design" object of a DesignResult
+    controller: Controller | None = None  # drawn in the figures
+    verification: dict | None = None  # Verification.to_dict()
+    design: dict | None = None  # DesignResult.to_dict()["design"]
     file: str = ""
     error: str = ""
 
@@ -183,7 +199,16 @@ class Entry:
             return "error"
         if self.verification is None:
             return "no controller"
-        return self.verification.verdict
+        return str(self.verification["verdict"])
+
+    def to_json(self) -> dict:
+        return {
+            "key": self.key, "order": self.order, "verdict": self.verdict, "file": self.file,
+            "design": self.design,
+            "controller": self.controller.to_dict() if self.controller is not None else None,
+            "verification": self.verification,
+            **({"error": self.error} if self.error else {}),
+        }
 
 
 @dataclass
@@ -207,203 +232,323 @@ def _num(x: float | None, spec: str = ".4f") -> str:
     return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
 
 
-def _matrix(M: np.ndarray, spec: str = ".4g") -> str:
+def _matrix(M: Any, spec: str = ".4g") -> str:
+    """Compact one-line form: ``[a b]; [c d]`` (a 1 × 1 matrix as a bare number)."""
     M = np.atleast_2d(np.asarray(M, dtype=float))
     if M.size == 0:
         return "–"
     if M.shape == (1, 1):
         return format(float(M[0, 0]), spec)
-    return "[" + "; ".join(" ".join(format(float(x), spec) for x in row) for row in M) + "]"
+    return "; ".join("[" + " ".join(format(float(x), spec) for x in row) + "]" for row in M)
 
 
-def _printed(value) -> str:
-    """A matrix from the paper's table in its printed digits (via the shortest repr)."""
-    if value is None:
-        return "–"
-    M = np.atleast_2d(np.asarray(value, dtype=float))
-    return _matrix(M, ".6g")
-
-
-def _certificate(v: Verification | None) -> str:
+def _certificate(v: dict | None) -> str:
     if v is None:
         return "–"
-    c = v.certificate
-    if c.kind == "none":
+    c = v["certificate"]
+    if c["kind"] == "none":
         return "none"
-    state = "holds" if c.holds else "fails"
-    return f"{c.kind} {state} (max eig {_num(c.max_eig, '.2e')})"
+    return f"{c['kind']} {'holds' if c['holds'] else 'fails'} (max eig {_num(c['max_eig'], '.2e')})"
 
 
-def _member(v: Verification | None) -> str:
-    if v is None:
-        return "–"
-    return f"{_num(v.worst_margin)} ({v.worst_kind})"
+def _printed_value(text: str) -> float:
+    return float(text.replace("−", "-"))
 
 
 # -------------------------------------------------------------------------------- blocks
+# The report is a list of blocks; the Jinja2 templates render them as Markdown or HTML.
+# Text from data is never parsed as markup: markup is a Span kind, chosen here.
+
+
+@dataclass(frozen=True)
+class Span:
+    """A run of inline text: kind is text | strong | code | link (url: http(s) or relative)."""
+
+    text: str
+    kind: str = "text"
+    url: str = ""
+
+
+def strong(text: Any) -> Span:
+    return Span(str(text), "strong")
+
+
+def code(text: Any) -> Span:
+    return Span(str(text), "code")
+
+
+def link(text: Any, url: str) -> Span:
+    return Span(str(text), "link", url)
+
+
+def spans(*parts: str | Span) -> list[Span]:
+    return [p if isinstance(p, Span) else Span(str(p)) for p in parts]
 
 
 @dataclass
 class Heading:
+    kind: ClassVar[str] = "heading"
     level: int
     text: str
+    id: str = ""
 
 
 @dataclass
 class Para:
-    text: str
+    kind: ClassVar[str] = "para"
+    spans: list[Span]
 
 
 @dataclass
 class Bullets:
-    items: list[str]
+    kind: ClassVar[str] = "bullets"
+    items: list[list[Span]]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A table cell: kind text | number | verdict (``key``: whose verdict) | matrices
+    (``parts``: (name, one-line matrix) pairs, each kept on one line)."""
+
+    text: str
+    kind: str = "text"
+    key: str = ""
+    parts: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass
 class Table:
+    kind: ClassVar[str] = "table"
     header: list[str]
-    rows: list[list[str]]
-    keys: list[list[str | None]] | None = None  # per cell: the key of a verdict cell, or None
+    rows: list[list[Cell]]
+
+
+@dataclass
+class Figure:
+    path: str  # relative to the report
+    caption: str
+    alt: str
 
 
 @dataclass
 class Figures:
-    items: list[tuple[str, str]]  # (path relative to outdir, caption)
+    kind: ClassVar[str] = "figures"
+    items: list[Figure]
 
 
 Block = Heading | Para | Bullets | Table | Figures
 
 
+def P(*parts: str | Span) -> Para:  # noqa: N802  (reads like markup)
+    return Para(spans(*parts))
+
+
 def _slug(text: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+    return re.sub(r"[^a-z0-9]+", "-", str(text).lower()).strip("-") or "section"
 
 
-def render_markdown(blocks: list[Block]) -> str:
-    out: list[str] = []
+def _number_headings(blocks: list[Block]) -> None:
+    """Give every heading a unique id (its slug, then slug-2, slug-3, ...)."""
+    seen: dict[str, int] = {}
     for b in blocks:
         if isinstance(b, Heading):
-            out += ["#" * b.level + " " + b.text, ""]
-        elif isinstance(b, Para):
-            out += [b.text, ""]
-        elif isinstance(b, Bullets):
-            out += [f"- {item}" for item in b.items] + [""]
-        elif isinstance(b, Table):
-            def row(cells):
-                return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
-            out.append(row(b.header))
-            out.append("|" + "|".join("---" for _ in b.header) + "|")
-            out += [row(r) for r in b.rows] + [""]
-        elif isinstance(b, Figures):
-            for path, caption in b.items:
-                out += [f"![{Path(path).stem}]({path})", "", f"*{caption}*", ""]
-    return "\n".join(out).rstrip() + "\n"
+            base = _slug(b.text)
+            seen[base] = seen.get(base, 0) + 1
+            b.id = base if seen[base] == 1 else f"{base}-{seen[base]}"
 
 
-def _inline_html(text: str) -> str:
-    s = html.escape(text, quote=False)
-    s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
-    s = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", s)
-    s = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', s)
+# ----------------------------------------------------------------------------- rendering
+
+
+def safe_url(url: Any) -> str:
+    """``url`` if it is an http(s) URL or a relative reference, else ''.
+
+    Rejected: any other scheme (javascript:, data:, file: ...), scheme-relative ``//host``,
+    backslashes, whitespace and control characters (browsers drop those inside a scheme).
+    """
+    s = str(url)
+    if not s or any(c.isspace() or ord(c) < 0x20 or ord(c) == 0x7F for c in s) or "\\" in s:
+        return ""
+    try:
+        parts = urlsplit(s)
+    except ValueError:
+        return ""
+    if parts.scheme:
+        return s if parts.scheme.lower() in ("http", "https") and parts.netloc else ""
+    if s.startswith("//") or ":" in re.split(r"[/?#]", s, maxsplit=1)[0]:
+        return ""
     return s
 
 
-_CSS = """
-body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1200px;
-       margin: 2em auto; padding: 0 1em; line-height: 1.45; color: #222; }
-h1, h2, h3 { line-height: 1.2; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; }
-table { border-collapse: collapse; margin: 1em 0; font-size: .9em; }
-th, td { border: 1px solid #ccc; padding: .3em .55em; text-align: left; vertical-align: top; }
-th { background: #f3f3f3; } code { font-size: .95em; }
-td.verdict-certified { background: #dff3e4; } td.verdict-violated { background: #f9dcdc; }
-td.verdict-inconclusive { background: #fbf0d0; }
-.figures { display: flex; flex-wrap: wrap; gap: 1em; }
-figure { margin: 0; flex: 1 1 360px; max-width: 560px; }
-figure img { width: 100%; height: auto; border: 1px solid #eee; }
-figcaption { font-size: .85em; color: #444; }
-"""
+class _Md(str):
+    """Markdown source that is already escaped (the Markdown template emits it as is)."""
 
 
-def render_html(blocks: list[Block], outdir: Path, title: str) -> str:
-    """A self-contained HTML page: CSS inline, PNG figures embedded as base64."""
-    out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
-           f"<title>{html.escape(title)}</title>", f"<style>{_CSS}</style>", "</head>", "<body>"]
+_MD_SPECIAL = re.compile(r"([\\`*\[\]<|~])|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])|&(?=#?\w+;)")
+_MD_LINE_START = re.compile(r"^([#>+=-]|\d+(?=[.)]))")
+
+
+def _md_escape(value: Any, line_start: bool = False) -> str:
+    """Data as literal Markdown text: one line, every character with a markup meaning
+    backslash-escaped, so that no link, image, emphasis, HTML tag, entity or table cell can
+    be formed (``_`` inside a word has no meaning and stays).  With ``line_start`` (text that
+    begins a paragraph or list item) a leading ``#``, ``>``, ``-``, ``+``, ``=`` or ``1.``
+    is escaped too, so that it cannot start a block."""
+    if isinstance(value, _Md):
+        return value
+    text = _MD_SPECIAL.sub(lambda m: "\\" + m.group(0), re.sub(r"\s+", " ", str(value)))
+    if line_start:
+        text = _MD_LINE_START.sub(lambda m: m.group(0) + "\\" if m.group(0)[0].isdigit()
+                                  else "\\" + m.group(0), text)
+    return text
+
+
+def _md_code(text: str, table: bool = False) -> _Md:
+    text = " ".join(str(text).splitlines())
+    if table:
+        text = text.replace("|", "\\|")
+    runs = re.findall(r"`+", text)
+    fence = "`" * (max(map(len, runs), default=0) + 1)
+    pad = " " if text.startswith("`") or text.endswith("`") else ""
+    return _Md(f"{fence}{pad}{text}{pad}{fence}")
+
+
+def _md_url(url: str) -> _Md:
+    return _Md(safe_url(url).replace("(", "%28").replace(")", "%29"))
+
+
+def _md_inline(items: Sequence[Span], table: bool = False) -> _Md:
+    out = []
+    for i, s in enumerate(items):
+        if s.kind == "strong":
+            out.append(f"**{_md_escape(s.text)}**")
+        elif s.kind == "code":
+            out.append(_md_code(s.text, table))
+        elif s.kind == "link" and safe_url(s.url):
+            out.append(f"[{_md_escape(s.text)}]({_md_url(s.url)})")
+        else:
+            out.append(_md_escape(s.text, line_start=i == 0 and not table))
+    return _Md("".join(out))
+
+
+def _md_cell(c: Cell) -> _Md:
+    if c.kind == "matrices":
+        return _Md(", ".join(f"{_md_escape(k)} = {_md_code(m, table=True)}" for k, m in c.parts))
+    return _Md(_md_escape(c.text))
+
+
+@functools.cache
+def _environment(fmt: str) -> jinja2.Environment:
+    loader = jinja2.PackageLoader("folmi", "templates")
+    opts: dict[str, Any] = dict(loader=loader, undefined=jinja2.StrictUndefined,
+                                trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    if fmt == "html":
+        env = jinja2.Environment(autoescape=True, **opts)
+    else:  # Markdown: every {{ value }} is escaped as Markdown unless it is _Md already
+        env = jinja2.Environment(autoescape=False, finalize=_md_escape, **opts)
+        env.filters.update(inline=_md_inline, cell=_md_cell, md_url=_md_url,
+                           hashes=lambda level: _Md("#" * int(level)))
+    env.filters.update(safe_url=safe_url, slug=_slug)
+    return env
+
+
+def render_markdown(blocks: list[Block]) -> str:
+    """report.md from the blocks."""
+    _number_headings(blocks)
+    text = _environment("md").get_template("report.md.j2").render(blocks=blocks)
+    return re.sub(r"\n{3,}", "\n\n", text).strip() + "\n"
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    if data[:8] != b"\x89PNG\r\n\x1a\n" or data[12:16] != b"IHDR":
+        raise ValueError("not a PNG file")
+    return struct.unpack(">II", data[16:24])
+
+
+def render_html(blocks: list[Block], outdir: str | Path, title: str) -> str:
+    """report.html from the blocks: CSS inline, the PNG figures (read from ``outdir``)
+    embedded as base64, each linked to its file for the full-size view."""
+    _number_headings(blocks)
+    images = {}
     for b in blocks:
-        if isinstance(b, Heading):
-            out.append(f'<h{b.level} id="{_slug(b.text)}">{_inline_html(b.text)}</h{b.level}>')
-        elif isinstance(b, Para):
-            out.append(f"<p>{_inline_html(b.text)}</p>")
-        elif isinstance(b, Bullets):
-            out.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b.items) + "</ul>")
-        elif isinstance(b, Table):
-            out.append("<table>")
-            out.append("<thead><tr>" + "".join(f"<th>{_inline_html(h)}</th>" for h in b.header)
-                       + "</tr></thead><tbody>")
-            for i, r in enumerate(b.rows):
-                cells = []
-                for j, c in enumerate(r):
-                    key = b.keys[i][j] if b.keys else None
-                    if key:
-                        cells.append(f'<td class="verdict verdict-{_slug(c)}" '
-                                     f'data-key="{html.escape(key)}">{_inline_html(c)}</td>')
-                    else:
-                        cells.append(f"<td>{_inline_html(c)}</td>")
-                out.append("<tr>" + "".join(cells) + "</tr>")
-            out.append("</tbody></table>")
-        elif isinstance(b, Figures):
-            out.append('<div class="figures">')
-            for path, caption in b.items:
-                data = base64.b64encode((outdir / path).read_bytes()).decode("ascii")
-                out.append(f'<figure><img alt="{html.escape(caption)}" '
-                           f'src="data:image/png;base64,{data}">'
-                           f"<figcaption>{_inline_html(caption)}</figcaption></figure>")
-            out.append("</div>")
-    out += ["</body>", "</html>"]
-    return "\n".join(out) + "\n"
+        if isinstance(b, Figures):
+            for f in b.items:
+                data = (Path(outdir) / f.path).read_bytes()
+                w, h = _png_size(data)
+                images[f.path] = {"data": base64.b64encode(data).decode("ascii"),
+                                  "width": w, "height": h}
+    return _environment("html").get_template("report.html.j2").render(
+        blocks=blocks, title=title, images=images)
 
 
 # ------------------------------------------------------------------------------ the run
 
 
+@dataclass
+class _Paper:
+    """The data of one example as read from its files."""
+
+    ex: PaperExample
+    plant: IntervalPlant
+    plant_path: Path
+    controllers: dict[int, Controller]
+    controller_paths: dict[int, Path]
+
+
+def _load_paper(examples_dir: Path, chosen: list[PaperExample]) -> list[_Paper]:
+    if not examples_dir.is_dir():
+        raise InputError(str(examples_dir), "", "examples folder not found")
+    out = []
+    for ex in chosen:
+        pp = examples_dir / ex.plant_file
+        plant = load_plant(pp)
+        paths = {nc: examples_dir / ex.controller_file(nc) for nc in ORDERS}
+        ctrls = {nc: load_controller(p, plant) for nc, p in paths.items()}
+        for nc, c in ctrls.items():
+            if c.order != nc:
+                raise InputError(str(paths[nc]), "order", f"expected {nc}, got {c.order}")
+        out.append(_Paper(ex, plant, pp, ctrls, paths))
+    return out
+
+
 def reproduce(
     outdir: str | Path,
     *,
-    samples: int = DEFAULT_SAMPLES,
-    seed: int = 0,
-    solver: str = "CLARABEL",
-    vertex_limit: int = DEFAULT_VERTEX_LIMIT,
-    figure_samples: int = 200,
+    examples_dir: str | Path | None = None,
+    samples: int = SAMPLES,
+    seed: int = SEED,
+    solver: str = SOLVER,
+    vertex_limit: int = VERTEX_LIMIT,
+    figure_samples: int = FIGURE_SAMPLES,
     steps: int = 1000,
-    dpi: float = 110,
+    dpi: float = 150,
     best: str | None = "auto",
     examples: Sequence[int] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> ReproduceResult:
     """Regenerate Section 4 of the paper into ``outdir`` (created if missing).
 
+    The paper's data are read from ``examples_dir`` (default :func:`default_examples_dir`);
+    a missing or bad file raises :class:`folmi.io.InputError` before anything is written.
     ``samples``/``seed``/``vertex_limit``/``solver`` go to every :func:`folmi.verify` and
     :func:`folmi.design`; ``figure_samples`` random members (besides all vertices) appear in
     the eigenvalue figures; ``steps`` time steps in the responses.  ``best`` is the method
-    of the "best certified" section ("auto"; None skips it); if it is not registered in
-    ``folmi.synthesis.METHODS`` the section says it is pending.  ``examples`` selects
-    examples by number (default: both).
+    of the "best found" section (None skips it).  ``examples`` selects examples by number
+    (default: both).
     """
-    from matplotlib.figure import Figure  # noqa: F401  (fail early if matplotlib is missing)
-
-    from . import __version__
-    from .synthesis import METHODS, design
+    from . import __version__, design, plotting, verify  # plotting: matplotlib, fails early
 
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
-    known = [ex.number for ex in EXAMPLES]
-    wanted = known if examples is None else sorted(set(examples))
-    if not wanted or any(n not in known for n in wanted):
-        raise ValueError(f"examples must be among {known}, got {list(examples or [])}")
-    chosen = [ex for ex in EXAMPLES if ex.number in wanted]
+    chosen = _chosen(examples)
+    if best is not None and best not in registered_methods():
+        raise ValueError(f"unknown method {best!r}; available: {', '.join(registered_methods())}")
+    exdir = Path(default_examples_dir() if examples_dir is None else examples_dir)
+    papers = _load_paper(exdir, chosen)
     out = Path(outdir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     (out / "json").mkdir(parents=True, exist_ok=True)
     files: list[str] = []
-    best_available = best is not None and best in METHODS
     opts = dict(samples=samples, seed=seed, vertex_limit=vertex_limit, solver=solver)
 
     def write_json(name: str, obj: dict) -> str:
@@ -413,58 +558,62 @@ def reproduce(
         return rel
 
     examples_json, all_entries = [], {}
-    for ex in chosen:
-        plant = ex.load_plant()
-        tag = f"ex{ex.number}"
-        say(f"example {ex.number}: open loop")
-        v_open = verify(plant, None, **opts)
-        open_file = write_json(f"example-{ex.number}-open-loop.json",
-                               _envelope(plant, verification=v_open.to_dict()))
-        entries: dict[str, list[Entry]] = {"table": [], "paper": [], "best": []}
+    for pd in papers:
+        ex, plant, n = pd.ex, pd.plant, pd.ex.number
+        tag = f"ex{n}"
+        say(f"example {n}: open loop")
+        v_open = verify(plant, None, **opts).to_dict()
+        e_open = Entry(f"{tag}/open-loop", "open-loop", 0, None, v_open)
+        e_open.file = write_json(f"example-{n}-open-loop.json",
+                                 _envelope(plant, pd.plant_path, verification=v_open))
+        entries: dict[str, list[Entry]] = {"table": [], "paper": []}
         for nc in ORDERS:
-            say(f"example {ex.number}: table {ex.table}, n_c = {nc}: verify")
-            ctrl = ex.published_controller(nc, plant)
-            v = verify(plant, ctrl, **opts)
+            say(f"example {n}: table {ex.table}, n_c = {nc}: verify")
+            ctrl = pd.controllers[nc]
+            v = verify(plant, ctrl, **opts).to_dict()
             e = Entry(f"{tag}/table/nc{nc}", "table", nc, ctrl, v)
-            e.file = write_json(f"example-{ex.number}-table-nc{nc}.json",
-                                _envelope(plant, controller=ctrl.to_dict(),
-                                          verification=v.to_dict()))
+            e.file = write_json(f"example-{n}-table-nc{nc}.json",
+                                _envelope(plant, pd.plant_path, controller=ctrl.to_dict(),
+                                          controller_file=str(pd.controller_paths[nc]),
+                                          verification=v))
             entries["table"].append(e)
-        runs = [("paper", "paper")] + ([("best", best)] if best_available else [])
+        runs = [("paper", "paper")] + ([("best", best)] if best is not None else [])
         for source, method in runs:
+            entries[source] = []
             for nc in ORDERS:
-                say(f"example {ex.number}: design --method {method} --order {nc}")
-                e = Entry(f"{tag}/{source}/nc{nc}", source, nc, None, None)
+                say(f"example {n}: design --method {method} --order {nc}")
+                e = Entry(f"{tag}/{source}/nc{nc}", source, nc)
                 try:
                     r = design(plant, nc, method=method, **opts)
-                except Exception as exc:  # reported in the report, not hidden
-                    e.error = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                except Exception as exc:  # a failing method is reported, not fatal to the run
+                    e.error = (f"{type(exc).__name__}: {exc}".splitlines() or ["error"])[0]
                     e.design = {"method": method, "order": nc, "status": "error",
                                 "error": e.error}
-                    e.file = write_json(f"example-{ex.number}-{source}-nc{nc}.json",
-                                        _envelope(plant, design=e.design))
+                    e.file = write_json(f"example-{n}-{source}-nc{nc}.json",
+                                        _envelope(plant, pd.plant_path, design=e.design))
                 else:
-                    e.controller, e.verification = r.controller, r.verification
-                    e.design = r.design_dict()
-                    e.file = write_json(f"example-{ex.number}-{source}-nc{nc}.json",
-                                        _envelope(plant, **r.to_dict()))
+                    d = r.to_dict()
+                    e.controller, e.design, e.verification = (
+                        r.controller, d["design"], d["verification"])
+                    e.file = write_json(f"example-{n}-{source}-nc{nc}.json",
+                                        _envelope(plant, pd.plant_path, **d))
                 entries[source].append(e)
-        figures = _figures(ex, plant, entries, out, figure_samples, steps, dpi, samples, seed,
-                           vertex_limit, best, say)
-        files += [f for f, _ in figures]
+        figures = _figures(plotting, ex, plant, entries, out, figure_samples, steps, dpi,
+                           samples, seed, vertex_limit, best, say)
+        files += [f.path for f in figures]
+        all_entries[e_open.key] = e_open
         for es in entries.values():
             for e in es:
                 all_entries[e.key] = e
         examples_json.append({
-            "number": ex.number,
+            "number": n,
             "theorem": ex.theorem,
-            "plant": _plant_json(plant),
-            "open_loop": {"verification": v_open.to_dict(), "file": open_file},
-            **{source: [_entry_json(e) for e in es] for source, es in entries.items()},
-            "figures": [{"file": f, "caption": c} for f, c in figures],
+            "plant": _plant_json(plant, pd.plant_path),
+            "open_loop": {"verification": v_open, "file": e_open.file},
+            **{source: [e.to_json() for e in es] for source, es in entries.items()},
+            "figures": [{"file": f.path, "caption": f.caption, "alt": f.alt} for f in figures],
             "errata": list(ex.errata),
         })
-        all_entries[f"{tag}/open-loop"] = Entry(f"{tag}/open-loop", "open-loop", 0, None, v_open)
 
     seconds_compute = time.perf_counter() - t0
     results = {
@@ -472,41 +621,31 @@ def reproduce(
         "paper": PAPER,
         "settings": {"samples": samples, "seed": seed, "solver": solver,
                      "vertex_limit": vertex_limit, "figure_samples": figure_samples,
-                     "steps": steps, "best_method": best, "examples": wanted,
-                     "best_available": best_available,
-                     "methods_registered": sorted(METHODS)},
+                     "steps": steps, "dpi": dpi, "best_method": best,
+                     "examples": [ex.number for ex in chosen],
+                     "examples_dir": str(exdir)},
         "python": platform.python_version(),
         "verdicts": {k: e.verdict for k, e in all_entries.items()},
         "examples": examples_json,
         "seconds": round(seconds_compute, 3),
     }
-    blocks = _report_blocks(results, chosen, all_entries, best, best_available,
-                            sorted(METHODS))
+    title = "Section 4 of the paper, reproduced by folmi"
     write_json_atomic(out / "results.json", results)
     files.append("results.json")
+    blocks = _report_blocks(results, papers, all_entries, best)
     write_text_atomic(out / "report.md", render_markdown(blocks))
     files.append("report.md")
-    write_text_atomic(out / "report.html", render_html(blocks, out, "folmi: " + PAPER))
+    write_text_atomic(out / "report.html", render_html(blocks, out, title))
     files.append("report.html")
     say(f"done in {time.perf_counter() - t0:.1f} s")
     return ReproduceResult(out, results, files, time.perf_counter() - t0)
 
 
-def _entry_json(e: Entry) -> dict:
-    return {
-        "key": e.key, "order": e.order, "verdict": e.verdict, "file": e.file,
-        "design": e.design,
-        "controller": e.controller.to_dict() if e.controller else None,
-        "verification": e.verification.to_dict() if e.verification else None,
-        **({"error": e.error} if e.error else {}),
-    }
-
-
-def _figures(ex, plant, entries, out, figure_samples, steps, dpi, samples, seed, vertex_limit,
-             best, say):
-    """Figures 1-4 equivalents for each controller source: (relative path, caption) list."""
-    from .plotting import new_axes, plot_eigenvalues, plot_response, save_figure
-
+def _figures(plotting: ModuleType, ex: PaperExample, plant: IntervalPlant,
+             entries: dict[str, list[Entry]], out: Path, figure_samples: int, steps: int,
+             dpi: float, samples: int, seed: int, vertex_limit: int, best: str | None,
+             say: Callable[[str], None]) -> list[Figure]:
+    """Figures 1-4 equivalents for each controller source, written to ``out/figures``."""
     made = []
     n = ex.number
     for source, es in entries.items():
@@ -518,20 +657,23 @@ def _figures(ex, plant, entries, out, figure_samples, steps, dpi, samples, seed,
             e = by_order[ex.eigen_order]
             say(f"example {n}: figure {ex.eigen_figure} ({source})")
             rel = f"figures/figure-{ex.eigen_figure}-example-{n}-eigenvalues-{source}.png"
-            res = plot_eigenvalues(plant, e.controller, samples=figure_samples, seed=seed,
-                                   vertex_limit=vertex_limit,
-                                   controller_label=f"{who} $n_c$ = {e.order}")
-            res.ax.set_title(f"Example {n}, α = {plant.alpha:g}: {who} $n_c$ = {e.order} "
-                             f"({e.verdict})", fontsize="medium")
-            save_figure(res.ax.figure, out / rel, dpi=dpi)
+            ax = plotting.new_axes((8.0, 6.4))
+            res = plotting.plot_eigenvalues(plant, e.controller, ax=ax, samples=figure_samples,
+                                            seed=seed, vertex_limit=vertex_limit,
+                                            controller_label=f"{who} $n_c$ = {e.order}")
+            ax.set_title(f"Example {n}, α = {plant.alpha:g}: {who} $n_c$ = {e.order} "
+                         f"({e.verdict})", fontsize="medium")
+            plotting.save_figure(ax.figure, out / rel, dpi=dpi)
             bad = 0 if res.unstable is None else len(res.unstable.get_offsets())
             ringed = f", {bad} closed-loop eigenvalues inside it ringed" if bad else ""
-            made.append((rel, f"Figure {ex.eigen_figure} equivalent, {name}: "
-                              f"eigenvalues of the open-loop family (vermillion ×) and of the "
-                              f"closed loop with n_c = {e.order} (blue dots), "
-                              f"{res.members} members (nominal, {res.vertices} vertices, "
-                              f"{res.samples} random); boundary |arg λ| = απ/2 dashed, unstable "
-                              f"sector shaded{ringed}. Verdict: {e.verdict}."))
+            made.append(Figure(
+                rel,
+                f"Figure {ex.eigen_figure} equivalent, {name}: eigenvalues of the open-loop "
+                f"family (vermillion ×) and of the closed loop with n_c = {e.order} (blue "
+                f"dots), {res.members} members (nominal, {res.vertices} vertices, "
+                f"{res.samples} random); boundary |arg λ| = απ/2 dashed, unstable sector "
+                f"shaded{ringed}. Verdict: {e.verdict}.",
+                f"Figure {ex.eigen_figure} equivalent for {plant.name}: eigenvalues, {name}"))
         ctrls = [by_order[k] for k in ex.response_orders if k in by_order]
         if not ctrls:
             continue
@@ -539,184 +681,222 @@ def _figures(ex, plant, entries, out, figure_samples, steps, dpi, samples, seed,
             say(f"example {n}: figure {ex.response_figure} ({source}, {member})")
             rel = (f"figures/figure-{ex.response_figure}-example-{n}-response-{source}"
                    f"-{member}.png")
-            ax = new_axes((7.0, 5.0))
-            res = plot_response(plant, [e.controller for e in ctrls], ax=ax, member=member,
-                                t_final=ex.t_final, steps=steps, samples=samples, seed=seed)
-            where = "nominal plant (A0, B0)" if member == "nominal" else \
-                "worst member found by verification"
+            ax = plotting.new_axes((8.0, 5.0))
+            res = plotting.plot_response(plant, [e.controller for e in ctrls], ax=ax,
+                                         member=member, t_final=ex.t_final, steps=steps,
+                                         samples=samples, seed=seed)
+            where = ("nominal plant (A0, B0)" if member == "nominal"
+                     else "worst member found by verification")
             ax.set_title(f"Example {n}: {who} controllers, {where}", fontsize="medium")
-            save_figure(ax.figure, out / rel, dpi=dpi)
+            plotting.save_figure(ax.figure, out / rel, dpi=dpi)
             orders = ", ".join(str(e.order) for e in ctrls)
-            detail = "; ".join(f"n_c = {e.order}: {m}" for e, m in zip(ctrls, res.members,
-                                                                          strict=True))
-            made.append((rel, f"Figure {ex.response_figure} equivalent, {name}: "
-                              f"closed-loop states x1..x{plant.n} from x(0) = (1, …, 1), "
-                              f"controller state 0, for n_c = {orders}; {detail}. Method: "
-                              f"{res.responses[0].method}."))
+            detail = "; ".join(f"n_c = {e.order}: {m}"
+                               for e, m in zip(ctrls, res.members, strict=True))
+            made.append(Figure(
+                rel,
+                f"Figure {ex.response_figure} equivalent, {name}: closed-loop states "
+                f"x1..x{plant.n} from x(0) = (1, …, 1), controller state 0, for n_c = {orders}; "
+                f"{detail}. Method: {res.responses[0].method}.",
+                f"Figure {ex.response_figure} equivalent for {plant.name}: responses, {name}, "
+                f"{member} member"))
     return made
 
 
 # ------------------------------------------------------------------------------ the text
 
 
-def _report_blocks(results, chosen, entries, best, best_available, methods) -> list[Block]:
+def _report_blocks(results: dict, papers: list[_Paper], entries: dict[str, Entry],
+                   best: str | None) -> list[Block]:
     s = results["settings"]
     b: list[Block] = [
         Heading(1, "Section 4 of the paper, reproduced by folmi"),
-        Para(f"Paper: {PAPER}. Generated by `folmi reproduce` (folmi "
-             f"{results['folmi_version']}, Python {results['python']}) in "
-             f"{results['seconds']:.1f} s. Every number below was computed in this run; the "
-             "only inputs are the paper's plant data and its tables, typed in as printed."),
-        Para(f"Verification: Matignon margin μ = min |arg λ| − απ/2 (radians, μ > 0 is stable) "
-             f"at the nominal member, all vertices of the box (up to {s['vertex_limit']}) and "
-             f"{s['samples']} uniform random members (seed {s['seed']}); **certified** needs a "
-             "common Lyapunov matrix at every vertex (vertex LMI, re-checked with numpy), "
-             "**violated** means an unstable member was found (a counterexample), "
-             f"**inconclusive** neither. Solver: {s['solver']}."),
+        P(f"Paper: {PAPER}. Generated by ", code("folmi reproduce"),
+          f" (folmi {results['folmi_version']}, Python {results['python']}) in "
+          f"{results['seconds']:.1f} s. Every number below was computed in this run; the only "
+          "inputs are the paper's plants and published controllers, read from the example "
+          "files in ", code(s["examples_dir"]), "."),
+        P("Verification: Matignon margin μ = min |arg λ| − απ/2 (radians, μ > 0 is stable) "
+          f"at the nominal member, all vertices of the box (up to {s['vertex_limit']}) and "
+          f"{s['samples']} uniform random members (seed {s['seed']}); ", strong("certified"),
+          " needs a common Lyapunov matrix at every vertex (vertex LMI, re-checked with numpy) "
+          "or the norm-bound LMI, ", strong("violated"), " means an unstable member was found "
+          "(a counterexample), ", strong("inconclusive"), f" neither. Solver: {s['solver']}."),
         Heading(2, "Summary"),
     ]
     srcs = ["table", "paper"] + (["best"] if best is not None else [])
     header = ["example", "n_c"] + [source_name(x, best) for x in srcs]
-    rows, keys = [], []
-    for ex in results["examples"]:
+    rows = []
+    for pd in papers:
+        n = pd.ex.number
         for nc in ORDERS:
-            row, rkeys = [str(ex["number"]), str(nc)], [None, None]
+            row = [Cell(str(n), "number"), Cell(str(nc), "number")]
             for src in srcs:
-                key = f"ex{ex['number']}/{src}/nc{nc}"
-                row.append(entries[key].verdict if key in entries else "pending")
-                rkeys.append(key if key in entries else None)
+                key = f"ex{n}/{src}/nc{nc}"
+                row.append(Cell(entries[key].verdict, "verdict", key))
             rows.append(row)
-            keys.append(rkeys)
-    b.append(Table(header, rows, keys))
+    b.append(Table(header, rows))
     opened = []
-    for ex in results["examples"]:
-        e = entries["ex{}/open-loop".format(ex["number"])]
-        opened.append(f"Example {ex['number']}: {e.verdict} "
-                      f"(worst μ = {_num(e.verification.worst_margin)} rad)")
-    b.append(Para("Open loop: " + "; ".join(opened) + "."))
-    for ex_json, ex in zip(results["examples"], chosen, strict=True):
-        b += _example_blocks(ex, ex_json, entries, best, best_available, methods)
+    for pd in papers:
+        v = entries[f"ex{pd.ex.number}/open-loop"].verification
+        opened += [f"Example {pd.ex.number}: ", strong(v["verdict"]),
+                   f" (worst μ = {_num(v['worst_margin'])} rad); "]
+    opened[-1] = opened[-1].rstrip("; ") + "."
+    b.append(P("Open loop: ", *opened))
+    for pd, ej in zip(papers, results["examples"], strict=True):
+        b += _example_blocks(pd, ej, entries, best)
     b.append(Heading(2, "Files"))
     b.append(Bullets([
-        "`results.json`: everything above in one file (settings, verdicts, designs, "
-        "verifications, figure list).",
-        "`json/example-E-open-loop.json`, `json/example-E-table-ncK.json`, "
-        "`json/example-E-paper-ncK.json`"
-        + (", `json/example-E-best-ncK.json`" if best_available else "")
-        + ": one result per design or verification, in the format of `folmi design --json` "
-        "and `folmi verify --json`.",
-        "`figures/*.png`: the figures, also embedded in `report.html`.",
+        spans(link("results.json", "results.json"), ": everything above in one file (settings, "
+              "verdicts, designs, verifications, figure list)."),
+        spans(link("json/", "json/"), ": ", code("example-E-open-loop.json"), ", ",
+              code("example-E-table-ncK.json"), ", ", code("example-E-paper-ncK.json"),
+              *([", ", code("example-E-best-ncK.json")] if best is not None else []),
+              ": one result per design or verification, in the format of ",
+              code("folmi design --json"), " and ", code("folmi verify --json"), "."),
+        spans(link("figures/", "figures/"), ": the figures as PNG files, also embedded in ",
+              code("report.html"), " (click a figure there for its full-size file)."),
     ]))
     return b
 
 
 def _method(d: dict) -> str:
-    """'' for the paper method, else ' (method)' or ' (auto: selected method)'."""
+    """'' for the paper method, else ' (method)' or ' (method: selected method)'."""
     method, chosen = d.get("method"), d.get("selected_method")
-    if method in (None, "paper") and not chosen:
+    if method == "paper" and not chosen:
         return ""
     return f" ({method}: {chosen})" if chosen and chosen != method else f" ({method})"
 
 
 def _attempts(d: dict) -> str:
-    rows = d.get("attempts") or []
-    return "; ".join(f"{a.get('method')}: {a.get('verdict') or a.get('status')}" for a in rows)
+    return "; ".join(f"{a.get('method')}: {a.get('verdict') or a.get('status')}"
+                     for a in d.get("attempts") or [])
+
+
+def _controller_table(es: list[Entry], printed: Sequence[str] | None = None) -> Table:
+    """The controllers, one row per order, each matrix on one line."""
+    header = ["n_c", "controller (A_C, B_C, C_C, D_C)"] + (["D_C as printed"] if printed else [])
+    rows = []
+    for e in es:
+        c = e.controller.to_dict() if e.controller is not None else None
+        if c is None:
+            cell = Cell("–")
+        else:
+            names = ("A_C", "B_C", "C_C", "D_C") if e.order else ("D_C",)
+            parts = tuple((k, _matrix(c[k])) for k in names)
+            cell = Cell(", ".join(f"{k} = {m}" for k, m in parts), "matrices", parts=parts)
+        row = [Cell(str(e.order), "number"), cell]
+        if printed:
+            row.append(Cell(printed[e.order], "number"))
+        rows.append(row)
+    return Table(header, rows)
 
 
 def _verdict_table(es: list[Entry], design: bool) -> Table:
+    """Verdict, margins and certificate per order (and the LMI facts for designs)."""
     with_attempts = design and any((e.design or {}).get("attempts") for e in es)
     header = ["n_c"]
     if design:
         header += ["LMI", "lmi_residual", "recovery_residual"]
-    header += ["A_C", "B_C", "C_C", "D_C", "verdict", "nominal μ", "worst μ (member)",
-               "certificate"]
+    header += ["verdict", "nominal μ", "worst μ", "worst member", "certificate"]
     if with_attempts:
         header.append("attempts")
     if design:
         header.append("seconds")
-    rows, keys = [], []
-    fmt = _matrix if design else _printed
+    rows = []
     for e in es:
-        row = [str(e.order)]
+        row = [Cell(str(e.order), "number")]
         d = e.design or {}
         if design:
-            row += [str(d.get("status", "–")) + _method(d), _num(d.get("lmi_residual"), ".3e"),
-                    _num(d.get("recovery_residual"), ".3g")]
-        c = e.controller
-        if c is None:
-            row += ["–"] * 4
-        else:
-            row += [fmt(c.A_C), fmt(c.B_C), fmt(c.C_C), fmt(c.D_C)]
+            row += [Cell(str(d.get("status", "–")) + _method(d)),
+                    Cell(_num(d.get("lmi_residual"), ".3e"), "number"),
+                    Cell(_num(d.get("recovery_residual"), ".3g"), "number")]
         v = e.verification
-        row += [e.verdict, _num(v.nominal_margin) if v else "–", _member(v), _certificate(v)]
+        row += [Cell(e.verdict, "verdict", e.key),
+                Cell(_num(v["nominal_margin"]) if v else "–", "number"),
+                Cell(_num(v["worst_margin"]) if v else "–", "number"),
+                Cell(v["worst_member"] if v else (e.error or "–")),
+                Cell(_certificate(v))]
         if with_attempts:
-            row.append(_attempts(d) or "–")
+            row.append(Cell(_attempts(d) or "–"))
         if design:
-            row.append(_num(d.get("seconds"), ".2f"))
+            row.append(Cell(_num(d.get("seconds"), ".2f"), "number"))
         rows.append(row)
-        keys.append([e.key if h == "verdict" else None for h in header])
-    return Table(header, rows, keys)
+    return Table(header, rows)
 
 
-def _example_blocks(ex: PaperExample, ej: dict, entries, best, best_available, methods):
-    n = ex.number
+def _example_blocks(pd: _Paper, ej: dict, entries: dict[str, Entry], best: str | None
+                    ) -> list[Block]:
+    ex, n = pd.ex, pd.ex.number
     p = ej["plant"]
     vo = entries[f"ex{n}/open-loop"].verification
     k = p["uncertain_entries"]
+    C = np.asarray(pd.plant.C, dtype=float)
     table = [entries[f"ex{n}/table/nc{nc}"] for nc in ORDERS]
     paper = [entries[f"ex{n}/paper/nc{nc}"] for nc in ORDERS]
     b: list[Block] = [
         Heading(2, f"Example {n}: α = {p['alpha']:g} (Theorem {ex.theorem}, eq. {ex.equation})"),
-        Para(f"Plant: n = {p['n']} states, l = {p['l']} input, m = {p['m']} output, C = "
-             f"{_matrix(np.array(ex.plant['C']), 'g')}; {k} uncertain entries, 2^{k} = {2**k} "
-             f"vertices. Open loop: **{vo.verdict}**, nominal μ = {_num(vo.nominal_margin)}, "
-             f"worst μ = {_num(vo.worst_margin)} rad ({vo.worst_kind}); the paper states that "
-             f"the open loop is unstable: folmi "
-             f"{'agrees' if vo.verdict == 'violated' else 'does not find an unstable member'}."),
+        P("Plant ", code(pd.plant_path.name), f" (“{p['name']}”): n = {p['n']} states, "
+          f"l = {p['l']} input(s), m = {p['m']} output(s), C = ", code(_matrix(C, "g")),
+          f"; {k} uncertain entries, 2^{k} = {2**k} vertices. Open loop: ",
+          strong(vo["verdict"]), f", nominal μ = {_num(vo['nominal_margin'])}, "
+          f"worst μ = {_num(vo['worst_margin'])} rad ({vo['worst_member']}); the paper states "
+          "that the open loop is unstable: folmi "
+          f"{'agrees' if vo['verdict'] == 'violated' else 'does not find an unstable member'}."),
         Heading(3, f"Table {ex.table} as printed, with folmi's verdict"),
     ]
-    b += [Para(note) for note in ex.notes]
+    b += [P(note) for note in ex.notes]
+    differ = []
+    for e in table:
+        D = np.asarray(e.controller.to_dict()["D_C"], dtype=float)
+        if D.shape != (1, 1) or float(D[0, 0]) != _printed_value(ex.printed_D_C[e.order]):
+            differ.append(e.order)
+    b.append(P("Controllers read from ", code(ex.controller_file(0)), " … ",
+               code(ex.controller_file(3)), "; the last column is D_C as the paper prints it."
+               + ("" if not differ else
+                  " The files' D_C differs from the printed value for n_c = "
+                  f"{', '.join(map(str, differ))}: the run used the files.")))
+    b.append(_controller_table(table, ex.printed_D_C))
     b.append(_verdict_table(table, design=False))
-    bad = [e.order for e in table if e.verdict != "certified"]
-    b.append(Para(
+    bad = [e for e in table if e.verdict != "certified"]
+    b.append(P(
         f"All {len(table)} published controllers are certified on the whole box."
         if not bad else
-        f"Published controllers not certified: n_c = {', '.join(map(str, bad))} "
-        f"({', '.join(entries[f'ex{n}/table/nc{o}'].verdict for o in bad)}). The JSON files "
-        "hold each counterexample (the member, its eigenvalues and margin)."))
+        f"Published controllers not certified: n_c = {', '.join(str(e.order) for e in bad)} "
+        f"({', '.join(e.verdict for e in bad)})."
+        + (" The JSON files hold each counterexample (the member, its eigenvalues and margin)."
+           if any(e.verdict == "violated" for e in bad) else "")))
     b.append(Heading(3, f"folmi's paper-method designs (Theorem {ex.theorem}, typos fixed)"))
+    b.append(_controller_table(paper))
     b.append(_verdict_table(paper, design=True))
     rec = ", ".join(_num((e.design or {}).get("recovery_residual"), ".3g") for e in paper)
-    b.append(Para(f"recovery_residual for n_c = 0..3: {rec} (0 would mean the recovered "
-                  "controller is the one the LMI certified; see the errata below)."))
-    b.append(Heading(3, "folmi's best certified designs" + (f" (method {best})" if best else "")))
+    b.append(P(f"recovery_residual for n_c = 0..3: {rec} (0 would mean the recovered "
+               "controller is the one the LMI certified; see the errata below)."))
+    b.append(Heading(3, "folmi's best designs" + (f" (method {best})" if best else "")))
     if best is None:
-        b.append(Para("Skipped in this run (`--best-method none`)."))
-    elif not best_available:
-        b.append(Para(f"Pending: method `{best}` (certified synthesis, issue 4) is not "
-                      f"registered in this build of folmi (registered: "
-                      f"{', '.join(methods)}). The same command fills this section in once "
-                      "it is."))
+        b.append(P("Skipped in this run (", code("--best-method none"), ")."))
     else:
-        b.append(Para(f"Method `{best}`: for each order, the methods are tried from the "
-                      "cheapest to the most expensive and the first certified controller is "
-                      "returned; otherwise the best attempt, with its honest verdict. Every "
-                      "attempt is listed."))
-        b.append(_verdict_table([entries[f"ex{n}/best/nc{nc}"] for nc in ORDERS], design=True))
-    figs = [(f["file"], f["caption"]) for f in ej["figures"]]
+        bests = [entries[f"ex{n}/best/nc{nc}"] for nc in ORDERS]
+        b.append(P("Method ", code(best), ". For ", code("auto"), ", the methods are tried "
+                   "from the cheapest to the most expensive and the first certified controller "
+                   "is returned; otherwise the best attempt, with its honest verdict. Every "
+                   "attempt is listed."))
+        b.append(_controller_table(bests))
+        b.append(_verdict_table(bests, design=True))
+    figs = [Figure(f["file"], f["caption"], f["alt"]) for f in ej["figures"]]
     b.append(Heading(3, f"Figures {ex.eigen_figure} and {ex.response_figure}, equivalents"))
-    b.append(Para(f"The paper's Figure {ex.eigen_figure} shows the eigenvalues with its "
-                  f"n_c = {ex.eigen_order} controller; Figure {ex.response_figure} the states "
-                  f"with n_c = {', '.join(map(str, ex.response_orders))}. Below: the same "
-                  "with the published controllers, then with folmi's."))
-    b.append(Figures([f for f in figs if f"figure-{ex.eigen_figure}-" in f[0]]))
-    b.append(Figures([f for f in figs if f"figure-{ex.response_figure}-" in f[0]]))
+    b.append(P(f"The paper's Figure {ex.eigen_figure} shows the eigenvalues with its "
+               f"n_c = {ex.eigen_order} controller; Figure {ex.response_figure} the states with "
+               f"n_c = {', '.join(map(str, ex.response_orders))}. Below: the same with the "
+               "published controllers, then with folmi's. Click a figure for its full-size "
+               "image."))
+    b.append(Figures([f for f in figs if f"figure-{ex.eigen_figure}-" in f.path]))
+    b.append(Figures([f for f in figs if f"figure-{ex.response_figure}-" in f.path]))
     b.append(Heading(3, "Errata that affected this computation"))
     eq = 24 if ex.theorem == 1 else 34
     flaw = (f"The paper's LMI never contains C, so the recovery (eq. {eq}) with C⁺ is exact "
-            "only when C has full column rank; here C is "
-            f"{p['m']} × {p['n']} of rank {np.linalg.matrix_rank(np.array(ex.plant['C']))}, "
-            f"and the run measured recovery_residual = {rec} for n_c = 0..3. This is why every "
-            "controller, the paper's included, is verified on the interval family.")
-    b.append(Bullets(list(ex.errata) + [flaw]))
+            f"only when C has full column rank; here C is {p['m']} × {p['n']} of rank "
+            f"{np.linalg.matrix_rank(C)}, and the run measured recovery_residual = {rec} for "
+            "n_c = 0..3. This is why every controller, the paper's included, is verified on "
+            "the interval family.")
+    b.append(Bullets([spans(x) for x in ex.errata] + [spans(flaw)]))
     return b

@@ -14,6 +14,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from . import validate
 from .certificates import Certificate, norm_bound_certificate, vertex_certificate
 from .defaults import CHUNK, SAMPLES, SEED, SOLVER, VERTEX_LIMIT
 from .models import Controller, IntervalPlant, closed_loop, closed_loop_batch, iter_chunks
@@ -70,6 +71,8 @@ class Verification:
     worst_margin: float | None = None
     worst_kind: str = ""  # "vertex I" or "sample I"
     seconds: float = 0.0
+    reason: str | None = None  # inconclusive: "marginal" | "no certificate" | "budget"
+    marginal: dict | None = None  # a member that cannot be separated from the boundary
 
     def to_dict(self) -> dict:
         return {
@@ -85,6 +88,8 @@ class Verification:
             "worst_margin": self.worst_margin,
             "certificate": self.certificate.to_dict(),
             "counterexample": self.counterexample,
+            "reason": self.reason,
+            "marginal_member": self.marginal,
             "seconds": round(self.seconds, 4),
         }
 
@@ -99,6 +104,84 @@ def open_loop(plant: IntervalPlant) -> Controller:
     return Controller.static(np.zeros((plant.l, plant.m)))
 
 
+MAX_ENTRY = 1e150  # |entries| of the closed loop beyond this overflow the LMI products
+CONFIRM = 20  # members re-checked exactly when their float margin says unstable
+NEAR = 1e-6  # a float margin below this is re-checked exactly too (rounding can hide a sign)
+
+
+def check_magnitude(plant: IntervalPlant, controller: Controller) -> None:
+    """InputError if the loop's entries are too large to analyse in double precision."""
+    from .errors import InputError
+
+    big = max(float(np.abs(plant.A.lower).max(initial=0)), float(np.abs(plant.A.upper).max()))
+    bmax = max(float(np.abs(plant.B.lower).max(initial=0)),
+               float(np.abs(plant.B.upper).max(initial=0)))
+    K = controller.matrix()
+    kmax = float(np.abs(K).max(initial=0))
+    cmax = float(np.abs(plant.C).max(initial=0))
+    width = plant.n + plant.l + plant.m + controller.order
+    with np.errstate(over="ignore"):
+        est = big + width**2 * bmax * kmax * max(cmax, 1.0) + kmax
+    if not np.isfinite(est) or est > MAX_ENTRY:
+        raise InputError("plant/controller", "", "entries too large to analyse in double "
+                         f"precision (closed-loop entries up to about {est:.3g})")
+
+
+def _solvers(solver: str) -> list[str]:
+    from .defaults import FALLBACK_SOLVERS
+    from .lmi import installed_solvers
+
+    inst = installed_solvers()
+    return [solver] + [s for s in FALLBACK_SOLVERS if s != solver and s in inst]
+
+
+def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str) -> Certificate:
+    """The first certificate (per solver, then the fallbacks) that survives the rigorous
+    re-check; else the last attempt, marked as not holding."""
+    from .certificates import rigorous_norm_bound_check, rigorous_vertex_check
+
+    last, tried = None, []
+    for name in _solvers(solver):
+        tried.append(name)
+        if Acl_vertices is not None:
+            cert = vertex_certificate(Acl_vertices, plant.alpha, name)
+            rig = rigorous_vertex_check(Av, Bv, plant.C, controller, cert.P, plant.alpha) \
+                if cert.holds else None
+        else:
+            A_cl0, M, R = closed_loop_factors(plant, controller)
+            cert = norm_bound_certificate(A_cl0, M, R, plant.alpha, name)
+            rig = rigorous_norm_bound_check(plant, controller, cert.P, cert.multiplier,
+                                            plant.alpha) if cert.holds else None
+        if rig is not None:
+            cert.rigorous, cert.bound = rig.holds, rig.bound
+            if not rig.holds:
+                cert.holds = False
+                cert.note = f"the certificate does not survive rounding: {rig.note}"
+        cert.solvers_tried = list(tried)
+        if cert.holds:
+            return cert
+        last = cert
+    return last
+
+
+def _confirm(plant, controller, members) -> tuple[object, object]:
+    """Exact classification of candidate members (margin, kind, A, B), worst first.
+
+    Returns (first member proved unstable or on the boundary, first undecided member),
+    each as (candidate, MemberStability) or None.
+    """
+    from .exact import classify_member
+
+    bad = undecided = None
+    for cand in members[:CONFIRM]:
+        st = classify_member(cand[2], cand[3], plant.C, controller, plant.alpha)
+        if st.unstable:
+            return (cand, st), undecided
+        if st.status == "marginal" and undecided is None:
+            undecided = (cand, st)
+    return bad, undecided
+
+
 def verify(
     plant: IntervalPlant,
     controller: Controller | None = None,
@@ -111,61 +194,85 @@ def verify(
     """Robust stability of the interval closed loop (eq. 19-20), or of the open-loop plant.
 
     Necessary test: Matignon margins at every vertex (when 2^k <= vertex_limit) and at
-    ``samples`` seeded uniform interior members; an unstable member is a counterexample
-    (verdict ``violated``).  Sufficient test: a common Lyapunov matrix at every vertex
-    (``vertex-lmi``) or, for larger boxes, the norm-bound LMI; ``certified`` only if it is
-    re-checked with numpy.  Otherwise ``inconclusive``.
+    ``samples`` seeded uniform interior members.  A member is a counterexample only once
+    its instability is proved exactly (rational closed loop, certified root enclosures):
+    verdict ``violated``.  Sufficient test: a common Lyapunov matrix at every vertex
+    (``vertex-lmi``) or, for larger boxes, the norm-bound LMI, re-checked rigorously
+    (every rounding error bounded); ``certified`` only then.  Otherwise ``inconclusive``
+    with a ``reason``: "marginal" (a member that cannot be separated from the stability
+    boundary) or "no certificate".
     """
+    from .lmi import check_solver
+
+    if not isinstance(plant, IntervalPlant):
+        raise TypeError(f"plant must be an IntervalPlant, got {type(plant).__name__} "
+                        "(load a file with folmi.load_plant)")
+    if controller is not None and not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a Controller or None, got "
+                        f"{type(controller).__name__} (load a file with folmi.load_controller)")
     t0 = time.perf_counter()
     controller = open_loop(plant) if controller is None else controller
     controller.check_fits(plant)
-    if samples < 0:
-        raise ValueError("samples must be >= 0")
+    samples = validate.integer(samples, "samples", 0)
+    vertex_limit = validate.integer(vertex_limit, "vertex_limit", 1)
+    if seed is not None:
+        seed = validate.integer(seed, "seed", 0)
+    solver = check_solver(solver)
+    check_magnitude(plant, controller)
     alpha, C = plant.alpha, plant.C
     A0, B0 = plant.nominal()
     nominal = matignon_margin(closed_loop(A0, B0, C, controller), alpha)
 
     k = plant.uncertain_entries
     enumerate_vertices = 2**k <= vertex_limit
-    candidates = []  # (margin, kind, A, B)
-    Acl_vertices = None
+    candidates = []  # (margin, kind, A, B): members worth an exact check, worst first
+    Acl_vertices = Av = Bv = None
     worst_v = None
     if enumerate_vertices:
         Av, Bv = plant.vertices()
         Acl_vertices = _members_closed_loop(Av, Bv, C, controller)
         mv = matignon_margins(Acl_vertices, alpha)
-        i = int(np.argmin(mv))
-        worst_v = float(mv[i])
-        candidates.append((worst_v, f"vertex {i}", Av[i], Bv[i]))
+        worst_v = float(mv.min())
+        for i in np.argsort(mv)[:CONFIRM]:
+            candidates.append((float(mv[i]), f"vertex {int(i)}", Av[i], Bv[i]))
     worst_s = None
     if samples and not plant.is_certain:
-        As, Bs = plant.sample(samples, seed)
-        ms = matignon_margins(_members_closed_loop(As, Bs, C, controller), alpha)
-        i = int(np.argmin(ms))
-        worst_s = float(ms[i])
-        candidates.append((worst_s, f"sample {i}", As[i], Bs[i]))
+        ms_all, best = [], []
+        rng = np.random.default_rng(seed)
+        for start in range(0, samples, CHUNK):  # bounded memory for any sample count
+            cnt = min(CHUNK, samples - start)
+            As, Bs = plant.sample(cnt, rng)
+            ms = matignon_margins(closed_loop_batch(As, Bs, C, controller), alpha)
+            ms_all.append(float(ms.min()))
+            for i in np.argsort(ms)[:CONFIRM]:
+                best.append((float(ms[i]), f"sample {start + int(i)}", As[i], Bs[i]))
+        worst_s = min(ms_all)
+        candidates.extend(sorted(best, key=lambda c: c[0])[:CONFIRM])
     candidates.append((nominal, "nominal", A0, B0))
-    worst_margin, worst_kind, wA, wB = min(candidates, key=lambda c: c[0])
+    candidates.sort(key=lambda c: c[0])
+    worst_margin, worst_kind, wA, wB = candidates[0]
 
-    counterexample = None
-    if worst_margin < 0:
+    counterexample, reason = None, None
+    suspects = [c for c in candidates if c[0] < NEAR]
+    bad, undecided = _confirm(plant, controller, suspects) if suspects else (None, None)
+    if bad is not None:
+        (m, kind, wA, wB), st = bad
+        worst_margin, worst_kind = m, kind
         Acl = closed_loop(wA, wB, C, controller)
-        eig = np.linalg.eigvals(Acl)
         counterexample = {
-            "member": worst_kind,
+            "member": kind,
             "A": wA.tolist(),
             "B": wB.tolist(),
-            "eigenvalues": [[float(e.real), float(e.imag)] for e in eig],
-            "margin": float(worst_margin),
+            "eigenvalues": [[float(e.real), float(e.imag)] for e in np.linalg.eigvals(Acl)],
+            "margin": float(m),
+            "exact": st.status,  # "unstable" | "boundary" (proved with exact arithmetic)
+            "critical_eigenvalue": list(st.eigenvalue) if st.eigenvalue else None,
         }
         cert = Certificate("none", False, note="skipped: a member of the family is unstable")
     elif not certificate:
         cert = Certificate("none", False, note="not requested")
-    elif enumerate_vertices:
-        cert = vertex_certificate(Acl_vertices, alpha, solver)
     else:
-        A_cl0, M, R = closed_loop_factors(plant, controller)
-        cert = norm_bound_certificate(A_cl0, M, R, alpha, solver)
+        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver)
 
     if counterexample is not None:
         verdict = Verdict.VIOLATED
@@ -173,6 +280,13 @@ def verify(
         verdict = Verdict.CERTIFIED
     else:
         verdict = Verdict.INCONCLUSIVE
+        reason = "marginal" if undecided is not None else (
+            "no certificate" if certificate else "not requested")
+    marginal = None
+    if undecided is not None and verdict != Verdict.VIOLATED:
+        (m, kind, mA, mB), st = undecided
+        marginal = {"member": kind, "A": mA.tolist(), "B": mB.tolist(), "margin": float(m),
+                    "eigenvalue": list(st.eigenvalue) if st.eigenvalue else None}
     return Verification(
         verdict=verdict,
         alpha=alpha,
@@ -189,4 +303,6 @@ def verify(
         worst_margin=float(worst_margin),
         worst_kind=worst_kind,
         seconds=time.perf_counter() - t0,
+        reason=reason,
+        marginal=marginal,
     )

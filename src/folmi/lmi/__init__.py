@@ -27,13 +27,14 @@ from .region import (
     uncertainty_blocks,
     uses_lemma3,
 )
-from .solve import Solve, check_solver, is_infeasible_status, solve_problem
+from .solve import Solve, check_solver, installed_solvers, is_infeasible_status, solve_problem
 from .variables import LyapunovBlock, LyapunovParam, block_diag_expr, positivity_matrix
 
 __all__ = [
     "LyapunovBlock", "LyapunovParam", "Recheck", "Solve", "block_diag_expr", "check_solver",
-    "is_infeasible_status", "lmi_matrices", "max_eig", "max_eigs", "min_eig", "norm_bound_lmi",
-    "positivity_matrix", "q_form", "q_matrix", "recheck", "region_size", "sector",
-    "sector_angle", "shifted_product", "solve_problem", "sym", "theta_matrix", "tolerances",
-    "uncertainty_blocks", "uses_lemma3", "eye_kron", "kron2", "theta_kron",
+    "eye_kron", "installed_solvers", "is_infeasible_status", "kron2", "lmi_matrices",
+    "max_eig", "max_eigs", "min_eig", "norm_bound_lmi", "positivity_matrix", "q_form",
+    "q_matrix", "recheck", "region_size", "sector", "sector_angle", "shifted_product",
+    "solve_problem", "sym", "theta_kron", "theta_matrix", "tolerances", "uncertainty_blocks",
+    "uses_lemma3",
 ]
