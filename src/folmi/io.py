@@ -23,6 +23,7 @@ from .models import Controller, IntervalMatrix, IntervalPlant
 __all__ = [
     "InputError",
     "load_plant",
+    "read_mapping",
     "load_controller",
     "plant_from_dict",
     "controller_from_dict",
@@ -38,7 +39,8 @@ INTERVAL_KEYS = {"lower", "upper"}
 CONTROLLER_KEYS = {"order", "A_C", "B_C", "C_C", "D_C", "name", "description"}
 
 
-def _read_mapping(path: str | os.PathLike) -> dict:
+def read_mapping(path: str | os.PathLike) -> dict:
+    """The top-level table of a .toml or .json file, or InputError (one line)."""
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -153,7 +155,7 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
 
 def load_plant(path: str | os.PathLike) -> IntervalPlant:
     """Read a plant file (.toml or .json)."""
-    return plant_from_dict(_read_mapping(path), str(path))
+    return plant_from_dict(read_mapping(path), str(path))
 
 
 def controller_from_dict(
@@ -201,7 +203,7 @@ def controller_from_dict(
 
 def load_controller(path: str | os.PathLike, plant: IntervalPlant | None = None) -> Controller:
     """Read a controller file (.toml or .json, or the JSON written by ``folmi design``)."""
-    return controller_from_dict(_read_mapping(path), str(path), plant)
+    return controller_from_dict(read_mapping(path), str(path), plant)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

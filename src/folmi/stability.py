@@ -255,6 +255,13 @@ def verify(
     counterexample, reason = None, None
     suspects = [c for c in candidates if c[0] < NEAR]
     bad, undecided = _confirm(plant, controller, suspects) if suspects else (None, None)
+    cert = None
+    if bad is None and certificate:
+        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver)
+        if not cert.holds:  # rounding may hide an unstable member: check the worst exactly
+            rest = [c for c in candidates if c[0] >= NEAR]
+            bad, und2 = _confirm(plant, controller, rest) if rest else (None, None)
+            undecided = undecided or und2
     if bad is not None:
         (m, kind, wA, wB), st = bad
         worst_margin, worst_kind = m, kind
@@ -268,11 +275,16 @@ def verify(
             "exact": st.status,  # "unstable" | "boundary" (proved with exact arithmetic)
             "critical_eigenvalue": list(st.eigenvalue) if st.eigenvalue else None,
         }
+        if st.eigenvalue is not None:  # the proved eigenvalue's own margin (<= 0)
+            re, im = st.eigenvalue
+            exact_margin = float(abs(np.angle(complex(re, im))) - alpha * np.pi / 2)
+            counterexample["margin"] = min(float(m), exact_margin)
+            worst_margin = min(worst_margin, exact_margin)
+            if kind == "nominal":
+                nominal = min(nominal, exact_margin)
         cert = Certificate("none", False, note="skipped: a member of the family is unstable")
     elif not certificate:
         cert = Certificate("none", False, note="not requested")
-    else:
-        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver)
 
     if counterexample is not None:
         verdict = Verdict.VIOLATED

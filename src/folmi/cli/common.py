@@ -118,15 +118,27 @@ def print_verification(v) -> None:
     if c.kind == "none":
         print(f"  certificate: none ({c.note})")
     else:
+        check = (f"rigorous: every rounding error bounded, shift <= {c.bound:.1e}"
+                 if c.rigorous else "re-checked with numpy")
         print(f"  certificate: {c.kind}, {'holds' if c.holds else 'does not hold'}: "
               f"max eig {fmt(c.max_eig, '.3e')}, min eig P {fmt(c.min_eig_P, '.3e')} "
-              f"(re-checked with numpy; {c.active_vertices} active vertices, "
-              f"{c.iterations} solves, {c.seconds:.2f} s)")
+              f"({check}; {c.active_vertices} active vertices, {c.iterations} solves, "
+              f"solver {c.solver}, {c.seconds:.2f} s)")
+        if not c.holds and c.note:
+            print(f"    {c.note}")
     if v.counterexample:
         ce = v.counterexample
         eig = ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in ce["eigenvalues"])
+        proof = {"unstable": "proved unstable", "boundary": "an eigenvalue exactly on the "
+                 "stability boundary"}.get(ce.get("exact"), "")
         print(f"  counterexample ({ce['member']}): margin {ce['margin']:.4f} rad, "
-              f"eigenvalues {eig}")
+              f"eigenvalues {eig}" + (f" ({proof} in exact arithmetic)" if proof else ""))
         print(f"    A = {format_matrix(np.array(ce['A']))}")
         print(f"    B = {format_matrix(np.array(ce['B']))}")
+    if v.marginal and not v.counterexample:
+        mm = v.marginal
+        print(f"  marginal member ({mm['member']}): an eigenvalue that rigorous enclosures "
+              "cannot separate from the stability boundary")
+    if v.reason:
+        print(f"  reason: {v.reason}")
     print(f"  verdict: {v.verdict.upper()}")

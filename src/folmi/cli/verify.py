@@ -6,6 +6,7 @@ from ..io import load_controller, load_plant
 from ..stability import verify
 from .common import (
     add_verify_options,
+    check_output,
     check_verify_options,
     describe_plant,
     format_matrix,
@@ -21,11 +22,15 @@ def register(sub) -> None:
     p.add_argument("plant", help="plant file (.toml or .json)")
     p.add_argument("controller", help="controller file (.toml or .json)")
     add_verify_options(p)
+    p.add_argument("--certificate-out", metavar="FILE",
+                   help="write the certificate (JSON) when the verdict is certified; "
+                        "folmi check-certificate re-validates it")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     check_verify_options(args)
+    check_output(args.certificate_out, "--certificate-out")
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
@@ -35,4 +40,12 @@ def run(args) -> int:
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print_verification(v)
     write_json(args.json, result_json(plant, controller=ctrl.to_dict(), verification=v.to_dict()))
+    if args.certificate_out:
+        if v.certificate.holds:
+            from ..certfile import certificate_dict
+
+            write_json(args.certificate_out, certificate_dict(plant, ctrl, v.certificate))
+            print(f"  wrote {args.certificate_out} (folmi check-certificate re-validates it)")
+        else:
+            print(f"  no certificate to write to {args.certificate_out}")
     return verdict_exit_code(v.verdict)
