@@ -32,7 +32,7 @@ import cvxpy as cp
 import numpy as np
 
 import folmi
-from folmi.stability import vertex_certificate
+from folmi.certificates import rigorous_vertex_check, vertex_certificate
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = [
@@ -110,7 +110,33 @@ def baseline(As: np.ndarray, alpha: float) -> tuple[np.ndarray | None, str, floa
     return X, str(prob.status), built, seconds
 
 
+def rigor_cost(pf: str, cf: str) -> tuple[float, float, float, float, bool]:
+    """(verify s, plain numpy re-check s, rigorous check s, exact confirmation s, holds)."""
+    from folmi.exact import classify_member
+
+    plant = folmi.load_plant(ROOT / pf)
+    ctrl = folmi.load_controller(ROOT / cf, plant)
+    t0 = time.perf_counter()
+    v = folmi.verify(plant, ctrl)
+    t_verify = time.perf_counter() - t0
+    Av, Bv = plant.vertices()
+    As = folmi.closed_loop_batch(Av, Bv, plant.C, ctrl)
+    X = v.certificate.P
+    t0 = time.perf_counter()
+    recheck(As, X, plant.alpha)
+    t_plain = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rig = rigorous_vertex_check(Av, Bv, plant.C, ctrl, X, plant.alpha)
+    t_rig = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    classify_member(Av[0], Bv[0], plant.C, ctrl, plant.alpha)  # one exact member, for scale
+    t_exact = time.perf_counter() - t0
+    return t_verify, t_plain, t_rig, t_exact, rig.holds and v.verdict == "certified"
+
+
 def main() -> None:
+    if "--rigor-only" in sys.argv:
+        return rigor_table()
     # warm-up (imports, CVXPY/Clarabel first-call costs) on a tiny problem, not timed
     plant, As = vertex_stack(*CASES[0][1:])
     vertex_certificate(As[:4], plant.alpha, SOLVER)
@@ -137,6 +163,7 @@ def main() -> None:
               f"{tf:.3f} ({its}, {act}) | {tb / tf:.0f}x | {be:.3e} / {bp:.3e} | "
               f"{fe:.3e} / {fp:.3e} |")
 
+    rigor_table()
     _, pf, cf = CASES[-1]
     cmd = [sys.executable, "-m", "folmi", "verify", pf, cf]
     t0 = time.perf_counter()
@@ -147,6 +174,19 @@ def main() -> None:
     print()
     print(f"`folmi verify {pf} {cf}` (whole process, 10,000 samples): "
           f"{wall:.2f} s, exit code {proc.returncode}, verdict {verdict}")
+
+
+def rigor_table() -> None:
+    """The cost of the rigorous re-check beside folmi verify, in the same process."""
+    print()
+    print("| case | vertices | folmi verify s | plain numpy re-check s | rigorous check s | "
+          "share of verify | one exact member s | rigorous verdict |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
+    for label, pf, cf in CASES:
+        tv, tp, tr, te, ok = rigor_cost(pf, cf)
+        nv = folmi.load_plant(ROOT / pf).vertex_count
+        print(f"| {label} | {nv} | {tv:.3f} | {tp:.4f} | {tr:.4f} | "
+              f"{100 * tr / (tv - tr):.1f}% | {te:.4f} | {'certified' if ok else 'not'} |")
 
 
 if __name__ == "__main__":
