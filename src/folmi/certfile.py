@@ -21,21 +21,40 @@ from .certificates import (
     rigorous_vertex_check,
 )
 from .errors import InputError
-from .models import Controller, IntervalPlant
+from .models import Controller, IntervalMatrix, IntervalPlant
 
 __all__ = ["FORMAT", "certificate_dict", "parse", "check", "CHECK_VERTEX_LIMIT"]
 
 FORMAT = "folmi-certificate/1"
-KINDS = ("vertex-lmi", "norm-bound-lmi")
+KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi")
 CHECK_VERTEX_LIMIT = 2**20  # vertices a vertex-lmi file is checked on, at most
+
+
+def _x_dict(X) -> dict:
+    X = np.asarray(X)
+    return {"real": np.real(X).tolist(),
+            "imag": np.imag(X).tolist() if np.iscomplexobj(X) else None}
+
+
+def _tree_dict(node: dict) -> dict:
+    if "X" in node:
+        return {"X": _x_dict(node["X"])}
+    return {"entry": node["entry"], "at": node["at"], "low": _tree_dict(node["low"]),
+            "high": _tree_dict(node["high"])}
 
 
 def certificate_dict(plant: IntervalPlant, controller: Controller, cert: Certificate) -> dict:
     """The JSON object of a certificate file for a certificate that holds."""
-    if cert.kind not in KINDS or cert.P is None:
-        raise ValueError(f"no certificate to write (kind {cert.kind!r})")
     from . import __version__
 
+    if cert.kind == "partition-lmi" and cert.partition is not None:
+        return {"format": FORMAT, "folmi_version": __version__, "kind": cert.kind,
+                "alpha": plant.alpha, "tree": _tree_dict(cert.partition.tree),
+                "covers": {"partition": "whole box", "leaves": cert.partition.leaves},
+                "plant": plant.to_dict(), "controller": controller.to_dict(),
+                "bounds": {"rigorous": cert.rigorous}, "solver": cert.solver}
+    if cert.kind not in KINDS or cert.P is None:
+        raise ValueError(f"no certificate to write (kind {cert.kind!r})")
     X = np.asarray(cert.P)
     covers = ({"vertices": "all", "count": plant.vertex_count} if cert.kind == "vertex-lmi"
               else {"box": "whole box, norm bound with a diagonal multiplier"})
@@ -77,15 +96,10 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
     kind = data.get("kind")
     if kind not in KINDS:
         raise InputError(src, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
-    Xd = data.get("X")
-    if not isinstance(Xd, dict) or "real" not in Xd:
-        raise InputError(src, "X", "expected an object with 'real' (and 'imag')")
-    XR = _matrix(Xd["real"], src, "X.real")
-    if XR.shape[0] != XR.shape[1]:
-        raise InputError(src, "X.real", f"must be square, got {XR.shape}")
-    X = XR
-    if Xd.get("imag") is not None:
-        X = XR + 1j * _matrix(Xd["imag"], src, "X.imag", XR.shape[0])
+    if kind == "partition-lmi":
+        return {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0),
+                "alpha": data.get("alpha")}
+    X = _parse_x(data.get("X"), src, "X")
     lam = None
     if kind == "norm-bound-lmi":
         raw = data.get("multiplier")
@@ -93,6 +107,62 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
             raise InputError(src, "multiplier", "expected a non-empty list of numbers")
         lam = _matrix([raw], src, "multiplier")[0]
     return {"kind": kind, "X": X, "multiplier": lam, "alpha": data.get("alpha")}
+
+
+def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
+    if not isinstance(Xd, dict) or "real" not in Xd:
+        raise InputError(src, key, "expected an object with 'real' (and 'imag')")
+    XR = _matrix(Xd["real"], src, key + ".real")
+    if XR.shape[0] != XR.shape[1]:
+        raise InputError(src, key + ".real", f"must be square, got {XR.shape}")
+    if Xd.get("imag") is not None:
+        return XR + 1j * _matrix(Xd["imag"], src, key + ".imag", XR.shape[0])
+    return XR
+
+
+def _parse_tree(node: Any, src: str, key: str, depth: int) -> dict:
+    if depth > 200:
+        raise InputError(src, key, "partition tree is deeper than 200 levels")
+    if not isinstance(node, dict):
+        raise InputError(src, key, "expected a leaf {X} or a split {entry, at, low, high}")
+    if "X" in node:
+        return {"X": _parse_x(node["X"], src, key + ".X")}
+    entry, at = node.get("entry"), node.get("at")
+    if isinstance(entry, bool) or not isinstance(entry, int) or entry < 0:
+        raise InputError(src, key + ".entry", "expected an integer >= 0")
+    if isinstance(at, bool) or not isinstance(at, int | float) or not np.isfinite(at):
+        raise InputError(src, key + ".at", "expected a finite number")
+    return {"entry": entry, "at": float(at),
+            "low": _parse_tree(node.get("low"), src, key + ".low", depth + 1),
+            "high": _parse_tree(node.get("high"), src, key + ".high", depth + 1)}
+
+
+def _check_tree(plant: IntervalPlant, controller: Controller, node: dict, loA, hiA, loB,
+                hiB) -> tuple[int, int, float]:
+    """(leaves, failed leaves, largest shift) of a partition tree on the box [lo, hi]."""
+    if "X" in node:
+        sub = IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
+                            plant.C, plant.name)
+        r = _check_vertices(sub, controller, node["X"], CHECK_VERTEX_LIMIT)
+        return 1, 0 if r.holds else 1, r.bound
+    entries = [("A", i, j) for i, j in plant.A.uncertain_indices] + \
+        [("B", i, j) for i, j in plant.B.uncertain_indices]
+    if node["entry"] >= len(entries):
+        return 1, 1, np.inf
+    which, i, j = entries[node["entry"]]
+    lo, hi = (loA, hiA) if which == "A" else (loB, hiB)
+    if not lo[i, j] <= node["at"] <= hi[i, j]:
+        return 1, 1, np.inf  # a cut outside the box does not cover it
+    hi1, lo2 = hi.copy(), lo.copy()
+    hi1[i, j] = node["at"]
+    lo2[i, j] = node["at"]
+    if which == "A":
+        a = _check_tree(plant, controller, node["low"], loA, hi1, loB, hiB)
+        b = _check_tree(plant, controller, node["high"], lo2, hiA, loB, hiB)
+    else:
+        a = _check_tree(plant, controller, node["low"], loA, hiA, loB, hi1)
+        b = _check_tree(plant, controller, node["high"], loA, hiA, lo2, hiB)
+    return a[0] + b[0], a[1] + b[1], max(a[2], b[2])
 
 
 def check(plant: IntervalPlant, controller: Controller, cert: dict,
@@ -103,28 +173,52 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
     this plant's α; a certificate made for another box, controller or α does not hold.
     """
     controller.check_fits(plant)
-    X, N = cert["X"], plant.n + controller.order
+    if cert["kind"] == "partition-lmi":
+        leaves, failed, bound = _check_tree(plant, controller, cert["tree"],
+                                            plant.A.lower.copy(), plant.A.upper.copy(),
+                                            plant.B.lower.copy(), plant.B.upper.copy())
+        return RigorousCheck(failed == 0, bound, failed, leaves,
+                             "" if failed == 0 else f"{failed} of {leaves} sub-boxes not proved")
+    if cert["kind"] == "norm-bound-lmi":
+        X = _fit_x(plant, controller, cert["X"])
+        if X is None:
+            return _wrong_size(plant, controller, cert["X"])
+        return rigorous_norm_bound_check(plant, controller, X, cert["multiplier"], plant.alpha)
+    return _check_vertices(plant, controller, cert["X"], vertex_limit)
+
+
+def _fit_x(plant, controller, X):
+    N = plant.n + controller.order
     if X.shape != (N, N):
-        return RigorousCheck(False, np.inf, 0, 0, f"X is {X.shape[0]} x {X.shape[1]}, the "
-                             f"closed loop is {N} x {N}")
+        return None
     if not (np.iscomplexobj(X) or plant.alpha >= 1):
         X = X.astype(complex)  # Lemma 2 with a real X: imaginary part 0
-    if cert["kind"] == "norm-bound-lmi":
-        return rigorous_norm_bound_check(plant, controller, X, cert["multiplier"], plant.alpha)
+    return X
+
+
+def _wrong_size(plant, controller, X) -> RigorousCheck:
+    N = plant.n + controller.order
+    return RigorousCheck(False, np.inf, 0, 0, f"X is {X.shape[0]} x {X.shape[1]}, the closed "
+                         f"loop is {N} x {N}")
+
+
+def _check_vertices(plant: IntervalPlant, controller: Controller, X: np.ndarray,
+                    vertex_limit: int) -> RigorousCheck:
+    """The rigorous vertex check of one X on all vertices of the box, in chunks."""
+    Xf = _fit_x(plant, controller, X)
+    if Xf is None:
+        return _wrong_size(plant, controller, X)
     if plant.vertex_count > vertex_limit:
         raise InputError("certificate", "kind", f"vertex-lmi on 2^{plant.uncertain_entries} "
                          f"vertices is more than the limit {vertex_limit}")
     failed, bound, checked = 0, 0.0, 0
     k = plant.uncertain_entries
-    from .models import sign_patterns
-
     step = 2**min(k, 14)
     for start in range(0, 2**k, step):  # vertices in chunks: bounded memory
         idx = np.arange(start, min(start + step, 2**k))
-        signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0 if k else \
-            sign_patterns(0)
+        signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0
         Av, Bv = plant.members_from_signs(signs)
-        r = rigorous_vertex_check(Av, Bv, plant.C, controller, X, plant.alpha)
+        r = rigorous_vertex_check(Av, Bv, plant.C, controller, Xf, plant.alpha)
         failed, bound, checked = failed + r.failed, max(bound, r.bound), checked + r.checked
         if not r.holds and r.note.startswith("X"):
             return r

@@ -56,6 +56,7 @@ class Certificate:
     rigorous: bool = False  # every rounding error bounded (lmi.rigorous)
     bound: float | None = None  # largest rigorous shift used by the definiteness proofs
     solvers_tried: list = field(default_factory=list)
+    partition: object = None  # partition-lmi: a folmi.margin.Partition
 
     def to_dict(self) -> dict:
         d = {"kind": self.kind, "holds": self.holds, "max_eig": self.max_eig,
@@ -64,6 +65,8 @@ class Certificate:
         d.update(iterations=self.iterations, active_vertices=self.active_vertices)
         d.update(seconds=round(self.seconds, 4), note=self.note,
                  solvers_tried=list(self.solvers_tried))
+        if self.partition is not None:
+            d.update(leaves=self.partition.leaves, covered=self.partition.covered)
         return d
 
 
@@ -134,6 +137,33 @@ def vertex_certificate(
     note = "" if r.holds else "no common Lyapunov matrix found on the vertices"
     return Certificate("vertex-lmi", r.holds, r.max_eig, r.min_eig_P, X, solver, status, it,
                        len(active), time.perf_counter() - t0, note)
+
+
+def direct_vertex_certificate(As: np.ndarray, alpha: float, kappa: float = 1e4,
+                              active: list[int] | None = None) -> tuple[np.ndarray | None, float]:
+    """max t s.t. L(A_v, X) ≼ −tI at every matrix of the stack, I ≼ X ≼ κI, by cutting planes
+    with Clarabel called directly (no CVXPY compilation): (X, t), t > 0 certifies.
+
+    Fast enough for branch and bound over many sub-boxes; the caller re-checks rigorously.
+    """
+    from .lmi import LyapunovParam
+    from .lmi.affine import Extras, max_t
+    from .stability import matignon_margins
+
+    As = np.asarray(As, dtype=float)
+    N = As.shape[-1]
+    lyap = LyapunovParam(N, alpha)
+
+    def f(z, idx):
+        X = lyap.X(z)
+        return lmi_matrices(As if idx is None else As[idx], X, alpha)
+
+    if not active:
+        active = [int(i) for i in np.argsort(matignon_margins(As, alpha))[:8]]
+    z, t, _status, _ = max_t(f, lyap.p, Extras(psd=lyap.bounds(kappa)), "CLARABEL", active)
+    if z is None:
+        return None, -np.inf
+    return lyap.X(z), float(t)
 
 
 def norm_bound_matrix(A0, M, R, X, lam, alpha: float) -> np.ndarray:

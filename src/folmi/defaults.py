@@ -16,6 +16,10 @@ VERTEX_LIMIT = 2**16  # vertices enumerated (eigenvalues and vertex-LMI) up to 6
 CERT_TOL = 1e-9  # relative: max eig < −CERT_TOL·scale, min eig X > CERT_TOL·‖X‖
 CHUNK = 16_384  # members per chunk in batched eigenvalue / closed-loop computations
 EIG_CHUNK = 8_192  # matrices per chunk in batched eigvalsh
+BRANCH_BUDGET = 20.0  # seconds of branch and bound in verify when one certificate fails
+DESIGN_BRANCH_BUDGET = 2.0  # the same, for the verifications of design attempts
+MARGIN_BUDGET = 60.0  # seconds for folmi margin
+MARGIN_TOLERANCE = 0.01  # folmi margin stops at upper / lower - 1 < tolerance
 
 # cutting planes (certificates and vertex synthesis)
 CUT_INITIAL = 8  # vertices in the first active set (certificates)
@@ -33,3 +37,19 @@ ITERATIVE_TIME_LIMIT = 60.0  # seconds for method "iterative" on its own
 
 # simulation and figures
 FIGURE_SAMPLES = 200  # random members drawn in eigenvalue figures
+
+# limits: inputs and resources the command line refuses (exit 2) before computing
+MAX_FILE_BYTES = 16 * 2**20  # plant, controller and certificate files: at most 16 MiB
+MAX_NESTING = 32  # tables/arrays nested deeper than this in an input file are refused
+MAX_ENTRY = 1e150  # |entry| of a matrix in an input file (products would overflow)
+MAX_SAMPLES = 10**7  # --samples
+MAX_VERTEX_LIMIT = 2**24  # --vertex-limit: vertex enumeration beyond 2^24 is refused
+MAX_SEED = 2**63 - 1  # --seed
+MAX_GAIN_BOUND = 1e12  # --gain-bound (Clarabel panics on the LMI of a bound near 1e20)
+MAX_LMI_MARGIN = 1e12  # --margin
+MAX_STEPS = 10**6  # time steps of a response
+MAX_DPI = 1200.0  # resolution of PNG figures
+MAX_FIGURE_SAMPLES = 10**5  # random members drawn in a figure
+HIGH_ORDER_FACTOR = 4  # --allow-high-order: n_c <= 4 n (n_c <= n without it)
+MEMORY_BUDGET = 4 * 2**30  # estimated bytes of a run, at most (and half the physical memory)
+TIME_BUDGET = 600.0  # estimated seconds of a verification's member checks, at most

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import validate
 from .certificates import Certificate, norm_bound_certificate, vertex_certificate
-from .defaults import CHUNK, SAMPLES, SEED, SOLVER, VERTEX_LIMIT
+from .defaults import BRANCH_BUDGET, CHUNK, SAMPLES, SEED, SOLVER, VERTEX_LIMIT
 from .models import Controller, IntervalPlant, closed_loop, closed_loop_batch, iter_chunks
 from .uncertainty import closed_loop_factors
 
@@ -135,9 +135,32 @@ def _solvers(solver: str) -> list[str]:
     return [solver] + [s for s in FALLBACK_SOLVERS if s != solver and s in inst]
 
 
-def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str) -> Certificate:
+def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
+             budget: float = 0.0) -> Certificate:
     """The first certificate (per solver, then the fallbacks) that survives the rigorous
-    re-check; else the last attempt, marked as not holding."""
+    re-check; else, with a ``budget`` (seconds) and enumerable vertices, a partition of the
+    box with one certificate per sub-box (branch and bound); else the last attempt."""
+    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver)
+    if cert.holds or Acl_vertices is None or budget <= 0 or plant.is_certain:
+        return cert
+    from .margin import certify_partition
+
+    t0 = time.perf_counter()
+    part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget)
+    if part.complete:
+        return Certificate("partition-lmi", True, cert.max_eig, None, None, solver, "",
+                           nodes, part.leaves, time.perf_counter() - t0 + cert.seconds,
+                           f"{part.leaves} sub-boxes, one rigorous vertex certificate each",
+                           rigorous=True, solvers_tried=cert.solvers_tried, partition=part)
+    cert.note += (f"; branch and bound: {part.leaves} sub-boxes certified, "
+                  f"{100 * part.covered:.1f}% of the box, in {nodes} nodes"
+                  + ("" if bad is not None else f" (budget {budget:g} s)"))
+    cert.partition = part
+    return cert
+
+
+def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str) -> Certificate:
+    """One common certificate, from the first solver whose point survives the rigorous check."""
     from .certificates import rigorous_norm_bound_check, rigorous_vertex_check
 
     last, tried = None, []
@@ -190,6 +213,7 @@ def verify(
     vertex_limit: int = VERTEX_LIMIT,
     solver: str = SOLVER,
     certificate: bool = True,
+    budget: float = BRANCH_BUDGET,
 ) -> Verification:
     """Robust stability of the interval closed loop (eq. 19-20), or of the open-loop plant.
 
@@ -198,9 +222,11 @@ def verify(
     its instability is proved exactly (rational closed loop, certified root enclosures):
     verdict ``violated``.  Sufficient test: a common Lyapunov matrix at every vertex
     (``vertex-lmi``) or, for larger boxes, the norm-bound LMI, re-checked rigorously
-    (every rounding error bounded); ``certified`` only then.  Otherwise ``inconclusive``
+    (every rounding error bounded); when one common matrix fails, branch and bound splits
+    the box into sub-boxes with one certificate each (``partition-lmi``, within ``budget``
+    seconds); ``certified`` only then.  Otherwise ``inconclusive``
     with a ``reason``: "marginal" (a member that cannot be separated from the stability
-    boundary) or "no certificate".
+    boundary), "budget" (branch and bound ran out of time) or "no certificate".
     """
     from .lmi import check_solver
 
@@ -257,7 +283,7 @@ def verify(
     bad, undecided = _confirm(plant, controller, suspects) if suspects else (None, None)
     cert = None
     if bad is None and certificate:
-        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver)
+        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget)
         if not cert.holds:  # rounding may hide an unstable member: check the worst exactly
             rest = [c for c in candidates if c[0] >= NEAR]
             bad, und2 = _confirm(plant, controller, rest) if rest else (None, None)
@@ -292,8 +318,11 @@ def verify(
         verdict = Verdict.CERTIFIED
     else:
         verdict = Verdict.INCONCLUSIVE
+        part = getattr(cert, "partition", None)
         reason = "marginal" if undecided is not None else (
-            "no certificate" if certificate else "not requested")
+            "not requested" if not certificate else
+            "budget" if part is not None and not part.complete and budget > 0
+            else "no certificate")
     marginal = None
     if undecided is not None and verdict != Verdict.VIOLATED:
         (m, kind, mA, mB), st = undecided

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 
+from ..defaults import DESIGN_BRANCH_BUDGET
 from ..models import IntervalPlant
 from ..stability import verify
 from . import auto, iterative, paper, scaled, vertex  # noqa: F401  (they register themselves)
@@ -38,6 +39,6 @@ def design(plant: IntervalPlant, order: int, method: str = "auto", **options) ->
     if result.controller is not None and result.verification is None:
         result.verification = verify(plant, result.controller, samples=opts.samples,
                                      seed=opts.seed, vertex_limit=opts.vertex_limit,
-                                     solver=opts.solver)
+                                     solver=opts.solver, budget=DESIGN_BRANCH_BUDGET)
     result.seconds = time.perf_counter() - t0
     return result

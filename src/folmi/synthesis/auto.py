@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 
-from ..defaults import AUTO_TIME_LIMIT
+from ..defaults import AUTO_TIME_LIMIT, DESIGN_BRANCH_BUDGET
 from ..lmi import check_solver
 from ..models import IntervalPlant
 from ..stability import Verdict, Verification, verify
@@ -46,7 +46,7 @@ def design_auto(plant: IntervalPlant, order: int, opts: DesignOptions | None = N
     if unknown:
         raise ValueError(f"auto: unknown methods {unknown}; available: {', '.join(METHODS)}")
     vkw = {"samples": opts.samples, "seed": opts.seed, "vertex_limit": opts.vertex_limit,
-           "solver": opts.solver}
+           "solver": opts.solver, "budget": DESIGN_BRANCH_BUDGET}
     attempts: list[Attempt] = []
     tried: list[tuple[DesignResult, Verification | None, Verification | None]] = []
     for name in methods:

@@ -1,0 +1,83 @@
+"""``folmi margin PLANT CONTROLLER``: how much uncertainty the loop tolerates."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE
+from ..io import InputError, load_controller, load_plant
+from .common import (
+    add_verify_options,
+    check_verify_options,
+    describe_plant,
+    format_matrix,
+    result_json,
+    verdict_exit_code,
+    write_json,
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("margin", help="robust stability margin: the box scaling the loop "
+                                      "tolerates, with certified lower and upper bounds")
+    p.add_argument("plant", help="plant file (.toml or .json)")
+    p.add_argument("controller", help="controller file (.toml or .json)")
+    p.add_argument("--tolerance", type=float, default=MARGIN_TOLERANCE,
+                   help=f"stop when upper/lower - 1 < TOL (default {MARGIN_TOLERANCE:g})")
+    p.add_argument("--budget", type=float, default=MARGIN_BUDGET, metavar="SECONDS",
+                   help=f"time for the search (default {MARGIN_BUDGET:g} s)")
+    add_verify_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..margin import robust_margin
+    from ..stability import verify
+
+    check_verify_options(args)
+    if not (np.isfinite(args.tolerance) and 0 < args.tolerance < 1):
+        raise InputError("--tolerance", "", f"must be in (0, 1), got {args.tolerance}")
+    if not (np.isfinite(args.budget) and args.budget > 0):
+        raise InputError("--budget", "", f"must be > 0 seconds, got {args.budget}")
+    plant = load_plant(args.plant)
+    ctrl = load_controller(args.controller, plant)
+    say = None if args.quiet else (lambda m: print(f"folmi {m}", file=sys.stderr, flush=True))
+    try:
+        m = robust_margin(plant, ctrl, tolerance=args.tolerance, budget=args.budget,
+                          seed=args.seed, solver=args.solver, vertex_limit=args.vertex_limit,
+                          progress=say)
+    except ValueError as exc:
+        raise InputError("--vertex-limit", "", str(exc)) from None
+    v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
+               vertex_limit=args.vertex_limit, solver=args.solver, budget=0)
+    print(f"folmi margin: {args.controller} on {args.plant}")
+    print("  " + describe_plant(plant))
+    print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
+    print("  scale rho of the box about its midpoint (rho = 1 is the given box)")
+    how = (f"branch and bound, {m.partition.leaves} sub-boxes; one common Lyapunov matrix "
+           f"up to {m.common_p:.6g}" if m.partition is not None
+           else "one common Lyapunov matrix")
+    print(f"  lower  {m.lower:.6g}   certified ({how})")
+    if np.isfinite(m.upper):
+        print(f"  upper  {m.upper:.6g}   a member proved unstable in exact arithmetic")
+    else:
+        print("  upper  none found up to rho = 1000")
+    gap = "n/a" if not np.isfinite(m.gap) else f"{100 * m.gap:.2f} %"
+    print(f"  gap    {gap} (tolerance {100 * m.tolerance:g} %), {m.nodes} sub-boxes examined, "
+          f"{m.seconds:.1f} s")
+    cm = m.critical_member
+    if cm is not None:
+        re, im = cm.eigenvalue
+        print(f"  critical member at rho = {cm.scale:.6g}: eigenvalue {re:.4g}{im:+.4g}j "
+              f"({cm.exact})")
+        print(f"    A = {format_matrix(cm.A)}")
+        print(f"    B = {format_matrix(cm.B)}")
+        print(f"    delta = [{'  '.join(f'{d:.3g}' for d in cm.delta)}]")
+    print(f"  verdict (given box): {str(m.verdict).upper()}")
+    vd = v.to_dict()
+    vd["verdict"] = str(m.verdict)  # the margin's verdict decides; verify supplies margins
+    write_json(args.json, result_json(plant, controller=ctrl.to_dict(), margin=m.to_dict(),
+                                      verification=vd))
+    return verdict_exit_code(m.verdict)

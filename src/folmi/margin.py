@@ -1,0 +1,526 @@
+"""Robust stability margin: how much uncertainty the loop tolerates, with certified bounds.
+
+The box is scaled about its midpoint by ρ >= 0 (ρ = 1 is the given box; certain entries
+stay certain).  :func:`robust_margin` returns
+
+- ``lower``: the largest ρ found for which the scaled box is covered by rigorous
+  certificates: one common Lyapunov matrix (``common-P``), or a partition of the box into
+  sub-boxes with one certificate each (branch and bound);
+- ``upper``: the smallest ρ found at which a member of the scaled box is unstable, with that
+  member (proved unstable in exact arithmetic).  Found by rays through the vertices, then
+  projected-gradient descent of the Matignon margin over δ in [−1, 1]^k (the eigenvalue's
+  derivative dλ/dδ_i = wᴴ E_i v / wᴴ v), with bisection in ρ.
+
+lower <= true margin <= upper always (both are proofs); the search stops when
+upper / lower − 1 < ``tolerance`` or the ``budget`` (seconds) runs out.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import validate
+from .defaults import SOLVER, VERTEX_LIMIT
+from .models import Controller, IntervalMatrix, IntervalPlant, augmented, closed_loop_batch
+from .stability import Verdict, matignon_margins, open_loop
+from .uncertainty import scale_box
+
+__all__ = ["RobustMargin", "CriticalMember", "robust_margin", "Partition", "certify_partition",
+           "member_margin"]
+
+RHO_MAX = 1e3  # ρ searched up to this; beyond, the upper bound is reported as infinite
+
+
+@dataclass
+class CriticalMember:
+    """A destabilising member: scale ρ, matrices, normalised position δ, critical eigenvalue."""
+
+    scale: float
+    A: np.ndarray
+    B: np.ndarray
+    delta: np.ndarray
+    eigenvalue: tuple[float, float]
+    exact: str = ""  # "unstable" | "boundary": proved in exact arithmetic
+
+    def to_dict(self) -> dict:
+        return {"scale": self.scale, "A": self.A.tolist(), "B": self.B.tolist(),
+                "delta": self.delta.tolist(), "eigenvalue": list(self.eigenvalue),
+                "exact": self.exact}
+
+
+@dataclass
+class Partition:
+    """A binary partition of a box with one Lyapunov matrix per leaf (vertex-lmi each).
+
+    ``tree`` is a leaf ``{"X": X}`` or a split ``{"entry": j, "at": value, "low": ...,
+    "high": ...}``: uncertain entry j (in the order of ``uncertain_indices``, A then B) is cut
+    at ``value`` into [lower, value] and [value, upper], so the leaves cover the box exactly.
+    """
+
+    tree: dict
+    leaves: int
+    covered: float  # volume fraction of the box covered by certified leaves
+    complete: bool
+
+
+@dataclass
+class RobustMargin:
+    """The result of :func:`robust_margin` (scales ρ of the box about its midpoint)."""
+
+    lower: float
+    upper: float
+    tolerance: float
+    critical_member: CriticalMember | None
+    common_p: float  # the largest ρ certified by one common Lyapunov matrix
+    nodes: int  # sub-boxes examined by branch and bound
+    seconds: float
+    verdict: Verdict
+    partition: Partition | None = None
+    history: list = field(default_factory=list)
+
+    @property
+    def gap(self) -> float:
+        return self.upper / self.lower - 1 if self.lower > 0 else np.inf
+
+    def to_dict(self) -> dict:
+        return {"lower": self.lower, "upper": None if np.isinf(self.upper) else self.upper,
+                "tolerance": self.tolerance,
+                "critical_member": self.critical_member.to_dict() if self.critical_member
+                else None,
+                "common_p": self.common_p, "nodes": self.nodes,
+                "seconds": round(self.seconds, 4), "verdict": str(self.verdict),
+                "gap": None if not np.isfinite(self.gap) else self.gap,
+                "partition_leaves": self.partition.leaves if self.partition else 0}
+
+
+# ---------------------------------------------------------------- members of a scaled box
+class _Family:
+    """A0 + ρ Σ δ_i r_i E_i for the uncertain entries, with exact clipping into the box."""
+
+    def __init__(self, plant: IntervalPlant, controller: Controller):
+        self.plant, self.controller, self.alpha = plant, controller, plant.alpha
+        self.A0, self.B0 = plant.nominal()
+        self.iA, self.iB = plant.A.uncertain_indices, plant.B.uncertain_indices
+        self.rA = plant.A.radius[self.iA[:, 0], self.iA[:, 1]] if len(self.iA) else np.zeros(0)
+        self.rB = plant.B.radius[self.iB[:, 0], self.iB[:, 1]] if len(self.iB) else np.zeros(0)
+        self.k = len(self.rA) + len(self.rB)
+        self.K = controller.matrix()
+        _, _, self.Ch = augmented(self.A0[None], self.B0[None], plant.C, controller.order)
+
+    def members(self, rho: float, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Members (inside the box scaled by ρ exactly) for δ of shape (M, k)."""
+        return scale_box(self.plant, rho).members_from_signs(np.clip(delta, -1, 1))
+
+    def closed_loops(self, rho: float, delta: np.ndarray) -> np.ndarray:
+        As, Bs = self.members(rho, delta)
+        return closed_loop_batch(As, Bs, self.plant.C, self.controller)
+
+    def margins(self, rho: float, delta: np.ndarray) -> np.ndarray:
+        return matignon_margins(self.closed_loops(rho, delta), self.alpha)
+
+    def gradient(self, rho: float, delta: np.ndarray) -> tuple[float, np.ndarray]:
+        """Margin of the member at δ (k,) and its gradient in δ (k,), for the eigenvalue with
+        the smallest margin: dμ = sign(Im λ) Im(dλ / λ), dλ/dδ_i = wᴴ E_i v / wᴴ v."""
+        Acl = self.closed_loops(rho, delta[None])[0]
+        lam, V = np.linalg.eig(Acl)
+        mu = np.abs(np.angle(lam)) - self.alpha * np.pi / 2
+        j = int(np.argmin(mu))
+        lj, v = lam[j], V[:, j]
+        try:
+            w = np.linalg.solve(V.conj().T, np.eye(len(lam))[:, j])  # left eigenvector
+        except np.linalg.LinAlgError:
+            return float(mu[j]), np.zeros(self.k)
+        den = w.conj() @ v
+        g = np.zeros(self.k, dtype=complex)
+        if abs(den) < 1e-14 or lj == 0:
+            return float(mu[j]), np.zeros(self.k)
+        n, kA = self.plant.n, len(self.rA)
+        KC = self.K @ self.Ch  # (l + n_c, N): dA_cl / dB_ij = e_i (row j of K Ĉ)
+        for t, (i, jj) in enumerate(self.iA):  # dA_cl / dA_ij = e_i e_jᵀ
+            g[t] = rho * self.rA[t] * (w[i].conj() * v[jj])
+        for t, (i, jj) in enumerate(self.iB):
+            g[kA + t] = rho * self.rB[t] * (w[i].conj() * (KC[jj] @ v))
+        dl = g / den / lj
+        s = np.sign(lj.imag) if lj.imag != 0 else 0.0
+        del n
+        return float(mu[j]), s * np.imag(dl) if s else np.zeros(self.k)
+
+
+def member_margin(plant: IntervalPlant, controller: Controller, rho: float,
+                  delta: np.ndarray) -> float:
+    """The Matignon margin (radians) of the member at normalised position δ of box(ρ)."""
+    return float(_Family(plant, controller).margins(rho, np.atleast_2d(delta))[0])
+
+
+def _descend(fam: _Family, rho: float, delta: np.ndarray, iters: int = 60) -> tuple[float,
+                                                                                     np.ndarray]:
+    """Projected gradient descent of the margin over δ in [−1, 1]^k at fixed ρ."""
+    mu, g = fam.gradient(rho, delta)
+    step = 0.5
+    for _ in range(iters):
+        if not np.any(g):
+            break
+        cand = np.clip(delta - step * g / max(np.abs(g).max(), 1e-300), -1, 1)
+        mu_c, g_c = fam.gradient(rho, cand)
+        if mu_c < mu:
+            delta, mu, g = cand, mu_c, g_c
+            step = min(1.0, step * 1.5)
+        else:
+            step /= 2
+            if step < 1e-4:
+                break
+    return mu, delta
+
+
+def _directions(fam: _Family, rng: np.random.Generator, count: int = 4096) -> np.ndarray:
+    k = fam.k
+    if 2**k <= count:
+        bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
+        return 2.0 * bits - 1.0
+    signs = rng.choice([-1.0, 1.0], size=(count // 2, k))
+    inner = rng.uniform(-1, 1, size=(count - count // 2, k))
+    return np.concatenate([signs, inner])
+
+
+def _confirm(fam: _Family, rho: float, delta: np.ndarray):
+    from .exact import classify_member
+
+    A, B = fam.members(rho, delta[None])
+    st = classify_member(A[0], B[0], fam.plant.C, fam.controller, fam.alpha)
+    return st, A[0], B[0]
+
+
+def _upper(fam: _Family, rho_hi: float, rng, deadline: float, tol: float,
+           say: Callable[[str], None]) -> CriticalMember | None:
+    """Smallest ρ found with an unstable member (proved exactly), or None up to RHO_MAX."""
+    D = _directions(fam, rng)
+    grid = np.geomspace(1e-3, RHO_MAX, 61)
+    first = np.full(len(D), np.inf)
+    for g in grid:  # the first grid scale at which each direction is unstable
+        open_ = np.isinf(first)
+        if not open_.any():
+            break
+        m = fam.margins(g, D[open_])
+        idx = np.flatnonzero(open_)[m < 0]
+        first[idx] = g
+        if np.isfinite(first).any() and g > 4 * first[np.isfinite(first)].min():
+            break
+    if not np.isfinite(first).any():
+        return None
+    best: CriticalMember | None = None
+    for d in [int(i) for i in np.argsort(first)[:6] if np.isfinite(first[i])]:
+        hi = first[d]  # bisection along the most promising rays
+        lo = hi / grid[1] * grid[0]
+        for _ in range(40):
+            mid = (lo + hi) / 2
+            if fam.margins(mid, D[d][None])[0] < 0:
+                hi = mid
+            else:
+                lo = mid
+            if hi / lo - 1 < tol / 8:
+                break
+        cm = _member_if_unstable(fam, hi, D[d])
+        if cm is not None and (best is None or cm.scale < best.scale):
+            best = cm
+    if best is None:
+        return None
+    say(f"margin: unstable member found at scale {best.scale:.6g} (rays through the vertices)")
+    # projected gradient at smaller scales, bisection on ρ with re-optimised δ
+    lo_s, hi_s, delta = 0.0, best.scale, best.delta
+    for _ in range(30):
+        if time.perf_counter() > deadline or (lo_s > 0 and hi_s / lo_s - 1 < tol / 8):
+            break
+        trial = hi_s * (1 - max(tol / 4, 0.5 * (1 - lo_s / hi_s)))
+        mu, d = _descend(fam, trial, delta)
+        cm = _member_if_unstable(fam, trial, d) if mu < 0 else None
+        if cm is not None:
+            best, hi_s, delta = cm, cm.scale, d
+        else:
+            lo_s = trial
+    return best
+
+
+def _member_if_unstable(fam: _Family, rho: float, delta: np.ndarray) -> CriticalMember | None:
+    st, A, B = _confirm(fam, rho, delta)
+    if not st.unstable:
+        return None
+    scale = scale_of(fam.plant, A, B)
+    return CriticalMember(scale, A, B, _relative_delta(fam.plant, scale, (A, B)),
+                          st.eigenvalue or (np.nan, np.nan), st.status)
+
+
+def scale_of(plant: IntervalPlant, A: np.ndarray, B: np.ndarray) -> float:
+    """The smallest scale ρ (up to rounding, checked exactly) with (A, B) in box(ρ)."""
+    r = 0.0
+    for M, X in ((A, plant.A), (B, plant.B)):
+        rad = X.radius
+        mask = rad > 0
+        if mask.any():
+            r = max(r, float(np.max(np.abs(M[mask] - X.midpoint[mask]) / rad[mask])))
+    for _ in range(64):  # nudge up until membership holds exactly (bounds are rounded)
+        box = scale_box(plant, r)
+        if np.all(box.A.lower <= A) and np.all(A <= box.A.upper) and \
+                np.all(box.B.lower <= B) and np.all(B <= box.B.upper):
+            return r
+        r = float(np.nextafter(r, np.inf)) * (1 + 1e-15)
+    return r
+
+
+# ---------------------------------------------------------------- lower bounds
+def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
+                 X_hint: np.ndarray | None = None):
+    """One rigorous common-X vertex certificate for the whole box: (holds, X, unstable?).
+
+    A hint X (the parent box's best X) is tried first: a child box often needs no solve.
+    """
+    from .certificates import direct_vertex_certificate, rigorous_vertex_check, vertex_certificate
+
+    Av, Bv = plant.vertices()
+    Acl = closed_loop_batch(Av, Bv, plant.C, controller)
+    mv = matignon_margins(Acl, plant.alpha)
+    if mv.min() < 0:
+        return False, None, (Av[int(np.argmin(mv))], Bv[int(np.argmin(mv))])
+    if X_hint is not None and rigorous_vertex_check(Av, Bv, plant.C, controller, X_hint,
+                                                    plant.alpha).holds:
+        return True, X_hint, None
+    if solver == "CLARABEL":
+        X, t = direct_vertex_certificate(Acl, plant.alpha)
+        if X is None or not t > 0:
+            return False, X, None
+    else:
+        cert = vertex_certificate(Acl, plant.alpha, solver)
+        X = cert.P if cert.holds else None
+        if X is None:
+            return False, cert.P, None
+    if rigorous_vertex_check(Av, Bv, plant.C, controller, X, plant.alpha).holds:
+        return True, X, None
+    return False, X, None
+
+
+def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
+    return IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
+                         plant.C, plant.name)
+
+
+def certify_partition(plant: IntervalPlant, controller: Controller, solver: str = SOLVER,
+                      deadline: float = np.inf, max_nodes: int = 10_000):
+    """Branch and bound: cover the box by sub-boxes that each have a rigorous certificate.
+
+    Returns (Partition, nodes, unstable member (A, B) or None).  A sub-box whose vertex is
+    unstable stops the search (no certificate can cover it).  The sub-box that fails is
+    split at the midpoint of the uncertain entry with the largest radius times sensitivity
+    (the spread of the vertex margins between its two faces).
+    """
+    iA, iB = plant.A.uncertain_indices, plant.B.uncertain_indices
+    entries = [("A", int(i), int(j)) for i, j in iA] + [("B", int(i), int(j)) for i, j in iB]
+    root: dict = {}
+    stack = [(root, plant.A.lower.copy(), plant.A.upper.copy(), plant.B.lower.copy(),
+              plant.B.upper.copy(), 1.0, None)]
+    nodes, leaves, covered = 0, 0, 0.0
+    while stack:
+        if time.perf_counter() > deadline or nodes >= max_nodes:
+            return Partition(root, leaves, covered, False), nodes, None
+        node, loA, hiA, loB, hiB, vol, hint = stack.pop()
+        nodes += 1
+        sub = _sub_plant(plant, loA, hiA, loB, hiB)
+        ok, X, bad = _certify_box(sub, controller, solver, hint)
+        if bad is not None:
+            from .exact import classify_member
+
+            if classify_member(bad[0], bad[1], plant.C, controller, plant.alpha).unstable:
+                return Partition(root, leaves, covered, False), nodes, bad
+        if ok:
+            node["X"] = X
+            leaves += 1
+            covered += vol
+            continue
+        score = _split_scores(plant, controller, sub, entries, X, loA, hiA, loB, hiB)
+        t = int(np.argmax(score))
+        which, i, j = entries[t]
+        lo, hi = (loA, hiA) if which == "A" else (loB, hiB)
+        cut = (lo[i, j] + hi[i, j]) / 2
+        if not lo[i, j] < cut < hi[i, j]:
+            return Partition(root, leaves, covered, False), nodes, None  # cannot split further
+        node.update(entry=t, at=float(cut), low={}, high={})
+        lo1, hi1 = lo.copy(), hi.copy()
+        hi1[i, j] = cut
+        lo2, hi2 = lo.copy(), hi.copy()
+        lo2[i, j] = cut
+        if which == "A":
+            stack.append((node["high"], lo2, hi2, loB, hiB, vol / 2, X))
+            stack.append((node["low"], lo1, hi1, loB, hiB, vol / 2, X))
+        else:
+            stack.append((node["high"], loA, hiA, lo2, hi2, vol / 2, X))
+            stack.append((node["low"], loA, hiA, lo1, hi1, vol / 2, X))
+    return Partition(root, leaves, covered, True), nodes, None
+
+
+def _split_scores(plant, controller, sub, entries, X, loA, hiA, loB, hiB) -> np.ndarray:
+    """Which uncertain entry to split: its relative width times the largest change of the
+    LMI's eigenvalue (at the sub-box's best X) between two vertices that differ in that
+    entry only.  Without an X, the spread of the vertex margins between its two faces."""
+    from .lmi import lmi_matrices, max_eigs
+
+    Av, Bv = sub.vertices()
+    Acl = closed_loop_batch(Av, Bv, plant.C, controller)
+    k = len(entries)
+    bits = (np.arange(2**k)[:, None] >> np.arange(k)[None, :]) & 1
+    width = np.empty(k)
+    for t, (which, i, j) in enumerate(entries):
+        rad = (hiA[i, j] - loA[i, j]) if which == "A" else (hiB[i, j] - loB[i, j])
+        full = (plant.A.upper[i, j] - plant.A.lower[i, j]) if which == "A" else \
+            (plant.B.upper[i, j] - plant.B.lower[i, j])
+        width[t] = rad / full
+    if X is not None and np.all(np.isfinite(X)):
+        per = max_eigs(lmi_matrices(Acl, X, plant.alpha)).reshape([2] * k)
+        # vertex v has bit t = sign of entry t; in C order axis k − 1 − t holds bit t
+        sens = np.array([np.abs(per.take(1, axis=k - 1 - t) - per.take(0, axis=k - 1 - t)).max()
+                         for t in range(k)])
+        return width * (sens + 1e-12)
+    mv = matignon_margins(Acl, plant.alpha)
+    sens = np.array([abs(mv[bits[:, t] == 1].min() - mv[bits[:, t] == 0].min())
+                     for t in range(k)])
+    return width * (sens + 1e-12)
+
+
+def _common_p(plant, controller, hi: float, tol: float, solver: str, deadline: float) -> float:
+    """The largest ρ in [0, hi] (bisection) certified by one rigorous common X."""
+    if plant.is_certain:
+        return 0.0
+    lo = 0.0
+    ok0, _, _ = _certify_box(scale_box(plant, 0.0), controller, solver)
+    if not ok0:
+        return 0.0
+    top = hi if np.isfinite(hi) else 1.0
+    while np.isinf(hi) and _certify_box(scale_box(plant, top), controller, solver)[0] and \
+            top < RHO_MAX and time.perf_counter() < deadline:
+        lo, top = top, top * 2
+    hi = min(hi, top)
+    for _ in range(40):
+        if time.perf_counter() > deadline or (lo > 0 and hi / lo - 1 < tol / 2):
+            break
+        mid = (lo + hi) / 2 if lo > 0 else hi / 2
+        if _certify_box(scale_box(plant, mid), controller, solver)[0]:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def robust_margin(
+    plant: IntervalPlant,
+    controller: Controller | None = None,
+    tolerance: float = 0.01,
+    budget: float = 60.0,
+    seed: int = 0,
+    solver: str = SOLVER,
+    vertex_limit: int = VERTEX_LIMIT,
+    progress: Callable[[str], None] | None = None,
+) -> RobustMargin:
+    """Certified lower and upper bounds on the box scaling ρ the loop tolerates.
+
+    Parameters
+    ----------
+    plant, controller : the interval plant and the controller (None: the open loop).
+    tolerance : stop when upper / lower − 1 < tolerance (default 1 %).
+    budget : seconds for the whole search.
+    seed : seed of the random directions (boxes with more than 4,096 vertices).
+
+    Returns
+    -------
+    RobustMargin with ``lower``, ``upper``, ``critical_member`` and the verdict for the
+    given box: certified if lower >= 1, violated if upper <= 1, else inconclusive.
+
+    Examples
+    --------
+    >>> m = folmi.robust_margin(plant, controller)   # doctest: +SKIP
+    >>> m.lower, m.upper, m.critical_member.eigenvalue   # doctest: +SKIP
+    """
+    from .lmi import check_solver
+
+    t0 = time.perf_counter()
+    if not isinstance(plant, IntervalPlant):
+        raise TypeError(f"plant must be an IntervalPlant, got {type(plant).__name__}")
+    controller = open_loop(plant) if controller is None else controller
+    if not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a Controller, got {type(controller).__name__}")
+    controller.check_fits(plant)
+    tolerance = validate.real(tolerance, "tolerance", 0, 1, low_open=True)
+    budget = validate.real(budget, "budget", 0, low_open=True)
+    solver = check_solver(solver)
+    if plant.vertex_count > vertex_limit:
+        raise ValueError(f"robust_margin: the box has 2^{plant.uncertain_entries} vertices, "
+                         f"more than vertex_limit = {vertex_limit}")
+    say = progress or (lambda _m: None)
+    deadline = t0 + budget
+    fam = _Family(plant, controller)
+    rng = np.random.default_rng(seed)
+    history = []
+    crit = _upper(fam, RHO_MAX, rng, t0 + 0.4 * budget, tolerance, say) if fam.k else None
+    upper = crit.scale if crit is not None else np.inf
+    if crit is None and fam.k == 0:  # a certain plant: stable or not, no scaling matters
+        from .exact import classify_member
+
+        st = classify_member(*plant.nominal(), plant.C, controller, plant.alpha)
+        if st.unstable:
+            A0, B0 = plant.nominal()
+            crit = CriticalMember(0.0, A0, B0, np.zeros(0), st.eigenvalue or (np.nan, np.nan),
+                                  st.status)
+            upper = 0.0
+    history.append({"stage": "upper", "upper": upper, "seconds": time.perf_counter() - t0})
+    cp_lim = 0.0
+    if upper > 0:
+        say("margin: common Lyapunov matrix (bisection in the scale)")
+        cp_lim = _common_p(plant, controller, upper, tolerance, solver, deadline)
+    lower = cp_lim
+    history.append({"stage": "common-P", "lower": lower, "seconds": time.perf_counter() - t0})
+    nodes, partition = 0, None
+    soft = upper  # scales that branch and bound could not settle within their time slice
+    while upper > 0 and fam.k and time.perf_counter() < deadline and (
+            lower == 0 or upper / lower - 1 >= tolerance):
+        top = min(upper / (1 + 0.5 * tolerance), soft)
+        if not np.isfinite(top):
+            top = max(2 * lower, 1.0)
+        if lower > 0 and top / lower - 1 < tolerance / 2:
+            break
+        target = top if lower == 0 else (lower + top) / 2
+        remaining = deadline - time.perf_counter()
+        say(f"margin: branch and bound at scale {target:.6g} (lower {lower:.6g}, "
+            f"upper {upper:.6g})")
+        part, n_nodes, bad = certify_partition(scale_box(plant, target), controller, solver,
+                                               time.perf_counter() + remaining / 2)
+        nodes += n_nodes
+        if part.complete:
+            lower, partition = target, part
+        elif bad is not None:  # an unstable member inside box(target): a new upper bound
+            cm = _member_if_unstable(fam, target, _relative_delta(plant, target, bad))
+            if cm is not None and cm.scale < upper:
+                crit, upper = cm, cm.scale
+            soft = min(soft, target)
+        else:
+            soft = target  # undecided within the slice: look lower
+        history.append({"stage": "branch and bound", "target": target, "lower": lower,
+                        "upper": upper, "nodes": nodes, "seconds": time.perf_counter() - t0})
+    if lower >= 1:
+        verdict = Verdict.CERTIFIED
+    elif upper <= 1:
+        verdict = Verdict.VIOLATED
+    else:
+        verdict = Verdict.INCONCLUSIVE
+    return RobustMargin(lower, upper, tolerance, crit, cp_lim, nodes, time.perf_counter() - t0,
+                        verdict, partition, history)
+
+
+def _relative_delta(plant: IntervalPlant, rho: float, member) -> np.ndarray:
+    """δ in [−1, 1]^k of a member (A, B) of the box scaled by ρ."""
+    A, B = member
+    out = []
+    for M, X in ((A, plant.A), (B, plant.B)):
+        for i, j in X.uncertain_indices:
+            r = rho * X.radius[i, j]
+            out.append(0.0 if r == 0 else (M[i, j] - X.midpoint[i, j]) / r)
+    return np.clip(np.array(out), -1, 1)
