@@ -15,6 +15,7 @@ from .region import (
     eye_kron,
     kron2,
     norm_bound_lmi,
+    q_floor,
     q_form,
     q_matrix,
     region_size,
@@ -34,7 +35,7 @@ __all__ = [
     "LyapunovBlock", "LyapunovParam", "Recheck", "Solve", "block_diag_expr", "check_solver",
     "eye_kron", "installed_solvers", "is_infeasible_status", "kron2", "lmi_matrices",
     "max_eig", "max_eigs", "min_eig", "norm_bound_lmi", "positivity_matrix", "q_form",
-    "q_matrix", "recheck", "region_size", "sector", "sector_angle", "shifted_product",
+    "q_floor", "q_matrix", "recheck", "region_size", "sector", "sector_angle", "shifted_product",
     "solve_problem", "sym", "theta_kron", "theta_matrix", "tolerances", "uncertainty_blocks",
     "uses_lemma3",
 ]

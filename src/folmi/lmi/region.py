@@ -30,6 +30,7 @@ __all__ = [
     "eye_kron",
     "norm_bound_lmi",
     "region_size",
+    "q_floor",
     "sym",
 ]
 
@@ -50,6 +51,11 @@ def theta_matrix(alpha: float, published: bool = False) -> np.ndarray:
     s, c = np.sin(theta), np.cos(theta)
     T = np.array([[s, -c], [c, s]])
     return T.T if published else T
+
+
+def q_floor(alpha: float) -> float:
+    """ρ with σ_min(Q) >= ρ λ_min(X): 1 for Q = X (α >= 1), 2 cos θ for Q = rX + r̄X̄."""
+    return 1.0 if uses_lemma3(alpha) else 2 * float(np.cos(sector_angle(alpha)))
 
 
 def region_size(N: int, alpha: float) -> int:

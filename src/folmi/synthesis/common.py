@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import GAIN_RTOL
-from ..lmi import sector_angle, uses_lemma3
+from ..lmi import q_floor
 from ..models import IntervalPlant
 from .options import DesignOptions
 from .result import DesignResult
@@ -91,8 +91,7 @@ def gain_scale(plant: IntervalPlant, order: int) -> float:
     K = T diag(Q_S⁻¹ C⁺, Q_C⁻¹) and, with the normalisation P ≽ I, σ_min(Q) >= ρ with
     ρ = 1 (α >= 1, Q = P) or ρ = 2 cos θ (α < 1, uᵀQu = 2 cos θ uᵀXu).
     """
-    alpha = plant.alpha
-    rho = 1.0 if uses_lemma3(alpha) else 2 * np.cos(sector_angle(alpha))
+    rho = q_floor(plant.alpha)
     cplus = float(np.linalg.norm(np.linalg.pinv(plant.C), 2))
     scale = max(cplus, 1.0) if order else cplus
     return rho / max(scale, 1e-300)
