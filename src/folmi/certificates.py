@@ -222,12 +222,13 @@ class RigorousCheck:
 
 
 def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
-                          X: np.ndarray, alpha: float, chunk: int = 4096) -> RigorousCheck:
+                          X: np.ndarray, alpha: float, chunk: int = 4096,
+                          decay: float = 0.0) -> RigorousCheck:
     """Prove L(A_cl,v, X) ≺ 0 at every vertex and X ≻ 0 with every rounding error bounded.
 
     ``Av``, ``Bv`` (V, n, n), (V, n, l) are the exact vertices (entries equal to the
     bounds), the closed loop is formed in ball arithmetic from the exact controller, and
-    the Lemma 2 / 3 matrix with the exact θ(α).
+    the Lemma 2 / 3 matrix with the exact θ(α), of (A_cl + σI) Q for a decay rate σ.
     """
     from .lmi.rigorous import (
         ball,
@@ -252,7 +253,10 @@ def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, control
         sl = slice(start, start + chunk)
         Ah, Bh, Ch = augmented(Av[sl], Bv[sl], C, controller.order)
         Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(K, ball(Ch)))  # eq. (20), exact inputs
-        L = rigorous_sector(bmatmul(Acl, Q), alpha)
+        W = bmatmul(Acl, Q)
+        if decay:
+            W = W + Q.scale(ball(np.float64(decay)))  # (A_cl + σI) Q
+        L = rigorous_sector(W, alpha)
         proof = spd_proof(-L)
         failed += int(np.count_nonzero(~proof.ok))
         bound = max(bound, float(np.max(proof.shift)))
@@ -301,7 +305,7 @@ def exact_box_factors(plant, controller):
 
 
 def rigorous_norm_bound_check(plant, controller, X: np.ndarray, lam: np.ndarray,
-                              alpha: float) -> RigorousCheck:
+                              alpha: float, decay: float = 0.0) -> RigorousCheck:
     """Prove the norm-bound certificate (Lemma 4, diagonal Λ) for the exact box and loop."""
     from .lmi.rigorous import (
         ball,
@@ -319,7 +323,10 @@ def rigorous_norm_bound_check(plant, controller, X: np.ndarray, lam: np.ndarray,
         return RigorousCheck(False, float(pos.shift[0]), 1, 1, "X is not proved positive definite")
     A_cl0, M, R = exact_box_factors(plant, controller)
     Q = q_ball(X, alpha)
-    L0 = rigorous_sector(bmatmul(A_cl0, Q), alpha)
+    W0 = bmatmul(A_cl0, Q)
+    if decay:
+        W0 = W0 + Q.scale(ball(np.float64(decay)))
+    L0 = rigorous_sector(W0, alpha)
     Y = bmatmul(R, Q)
     if uses_lemma3(alpha):
         c, s = cos_sin_ball(alpha)

@@ -160,6 +160,15 @@ def _boundary_root(p) -> tuple[float, float] | None:
     return _mid(z)
 
 
-def classify_member(A, B, C, controller: Controller, alpha: float) -> MemberStability:
-    """Exact stability of the member (A, B) in closed loop with the controller."""
-    return classify_matrix(exact_closed_loop(A, B, C, controller), alpha)
+def classify_member(A, B, C, controller: Controller, alpha: float,
+                    decay: float = 0.0) -> MemberStability:
+    """Exact stability of the member (A, B) in closed loop with the controller (of
+    A_cl + σI for a decay rate σ: the region shifted left by σ)."""
+    import flint
+
+    M = exact_closed_loop(A, B, C, controller)
+    if decay:
+        N = M.nrows()
+        M = M + _q(decay) * flint.fmpq_mat(N, N, [1 if i == j else 0 for i in range(N)
+                                                 for j in range(N)])
+    return classify_matrix(M, alpha)

@@ -272,7 +272,7 @@ def scale_of(plant: IntervalPlant, A: np.ndarray, B: np.ndarray) -> float:
 
 # ---------------------------------------------------------------- lower bounds
 def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
-                 X_hint: np.ndarray | None = None):
+                 X_hint: np.ndarray | None = None, decay: float = 0.0):
     """One rigorous common-X vertex certificate for the whole box: (holds, X, unstable?).
 
     A hint X (the parent box's best X) is tried first: a child box often needs no solve.
@@ -281,11 +281,13 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
 
     Av, Bv = plant.vertices()
     Acl = closed_loop_batch(Av, Bv, plant.C, controller)
+    if decay:
+        Acl = Acl + decay * np.eye(Acl.shape[-1])
     mv = matignon_margins(Acl, plant.alpha)
     if mv.min() < 0:
         return False, None, (Av[int(np.argmin(mv))], Bv[int(np.argmin(mv))])
     if X_hint is not None and rigorous_vertex_check(Av, Bv, plant.C, controller, X_hint,
-                                                    plant.alpha).holds:
+                                                    plant.alpha, decay=decay).holds:
         return True, X_hint, None
     if solver == "CLARABEL":
         X, t = direct_vertex_certificate(Acl, plant.alpha)
@@ -296,7 +298,7 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
         X = cert.P if cert.holds else None
         if X is None:
             return False, cert.P, None
-    if rigorous_vertex_check(Av, Bv, plant.C, controller, X, plant.alpha).holds:
+    if rigorous_vertex_check(Av, Bv, plant.C, controller, X, plant.alpha, decay=decay).holds:
         return True, X, None
     return False, X, None
 
@@ -307,7 +309,7 @@ def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
 
 
 def certify_partition(plant: IntervalPlant, controller: Controller, solver: str = SOLVER,
-                      deadline: float = np.inf, max_nodes: int = 10_000):
+                      deadline: float = np.inf, max_nodes: int = 10_000, decay: float = 0.0):
     """Branch and bound: cover the box by sub-boxes that each have a rigorous certificate.
 
     Returns (Partition, nodes, unstable member (A, B) or None).  A sub-box whose vertex is
@@ -327,11 +329,12 @@ def certify_partition(plant: IntervalPlant, controller: Controller, solver: str 
         node, loA, hiA, loB, hiB, vol, hint = stack.pop()
         nodes += 1
         sub = _sub_plant(plant, loA, hiA, loB, hiB)
-        ok, X, bad = _certify_box(sub, controller, solver, hint)
+        ok, X, bad = _certify_box(sub, controller, solver, hint, decay)
         if bad is not None:
             from .exact import classify_member
 
-            if classify_member(bad[0], bad[1], plant.C, controller, plant.alpha).unstable:
+            if classify_member(bad[0], bad[1], plant.C, controller, plant.alpha,
+                               decay).unstable:
                 return Partition(root, leaves, covered, False), nodes, bad
         if ok:
             node["X"] = X

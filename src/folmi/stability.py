@@ -73,6 +73,10 @@ class Verification:
     seconds: float = 0.0
     reason: str | None = None  # inconclusive: "marginal" | "no certificate" | "budget"
     marginal: dict | None = None  # a member that cannot be separated from the boundary
+    stability_margin: float = 0.0  # δ of the verified region (radians)
+    decay: float = 0.0  # σ of the verified region
+    slowest_mode: float | None = None  # smallest |λ| over the checked members
+    decay_rate: float | None = None  # the largest σ every checked member allows
 
     def to_dict(self) -> dict:
         return {
@@ -90,6 +94,10 @@ class Verification:
             "counterexample": self.counterexample,
             "reason": self.reason,
             "marginal_member": self.marginal,
+            "stability_margin": self.stability_margin,
+            "decay": self.decay,
+            "slowest_mode": self.slowest_mode,
+            "decay_rate": self.decay_rate,
             "seconds": round(self.seconds, 4),
         }
 
@@ -136,17 +144,17 @@ def _solvers(solver: str) -> list[str]:
 
 
 def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
-             budget: float = 0.0) -> Certificate:
+             budget: float = 0.0, decay: float = 0.0) -> Certificate:
     """The first certificate (per solver, then the fallbacks) that survives the rigorous
     re-check; else, with a ``budget`` (seconds) and enumerable vertices, a partition of the
     box with one certificate per sub-box (branch and bound); else the last attempt."""
-    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver)
+    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay)
     if cert.holds or Acl_vertices is None or budget <= 0 or plant.is_certain:
         return cert
     from .margin import certify_partition
 
     t0 = time.perf_counter()
-    part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget)
+    part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget, decay=decay)
     if part.complete:
         return Certificate("partition-lmi", True, cert.max_eig, None, None, solver, "",
                            nodes, part.leaves, time.perf_counter() - t0 + cert.seconds,
@@ -159,7 +167,8 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
     return cert
 
 
-def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str) -> Certificate:
+def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
+                    decay: float = 0.0) -> Certificate:
     """One common certificate, from the first solver whose point survives the rigorous check."""
     from .certificates import rigorous_norm_bound_check, rigorous_vertex_check
 
@@ -168,13 +177,14 @@ def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str) -> Cer
         tried.append(name)
         if Acl_vertices is not None:
             cert = vertex_certificate(Acl_vertices, plant.alpha, name)
-            rig = rigorous_vertex_check(Av, Bv, plant.C, controller, cert.P, plant.alpha) \
-                if cert.holds else None
+            rig = rigorous_vertex_check(Av, Bv, plant.C, controller, cert.P, plant.alpha,
+                                        decay=decay) if cert.holds else None
         else:
             A_cl0, M, R = closed_loop_factors(plant, controller)
+            A_cl0 = A_cl0 + decay * np.eye(len(A_cl0))
             cert = norm_bound_certificate(A_cl0, M, R, plant.alpha, name)
             rig = rigorous_norm_bound_check(plant, controller, cert.P, cert.multiplier,
-                                            plant.alpha) if cert.holds else None
+                                            plant.alpha, decay) if cert.holds else None
         if rig is not None:
             cert.rigorous, cert.bound = rig.holds, rig.bound
             if not rig.holds:
@@ -187,7 +197,7 @@ def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str) -> Cer
     return last
 
 
-def _confirm(plant, controller, members) -> tuple[object, object]:
+def _confirm(plant, controller, members, decay: float = 0.0) -> tuple[object, object]:
     """Exact classification of candidate members (margin, kind, A, B), worst first.
 
     Returns (first member proved unstable or on the boundary, first undecided member),
@@ -197,7 +207,7 @@ def _confirm(plant, controller, members) -> tuple[object, object]:
 
     bad = undecided = None
     for cand in members[:CONFIRM]:
-        st = classify_member(cand[2], cand[3], plant.C, controller, plant.alpha)
+        st = classify_member(cand[2], cand[3], plant.C, controller, plant.alpha, decay)
         if st.unstable:
             return (cand, st), undecided
         if st.status == "marginal" and undecided is None:
@@ -214,6 +224,8 @@ def verify(
     solver: str = SOLVER,
     certificate: bool = True,
     budget: float = BRANCH_BUDGET,
+    stability_margin: float = 0.0,
+    decay: float = 0.0,
 ) -> Verification:
     """Robust stability of the interval closed loop (eq. 19-20), or of the open-loop plant.
 
@@ -227,6 +239,12 @@ def verify(
     seconds); ``certified`` only then.  Otherwise ``inconclusive``
     with a ``reason``: "marginal" (a member that cannot be separated from the stability
     boundary), "budget" (branch and bound ran out of time) or "no certificate".
+
+    Specifications: ``stability_margin`` δ (radians) verifies |arg λ| > απ/2 + δ (the sector
+    of α' = α + 2δ/π); ``decay`` σ >= 0 verifies that the eigenvalues of A_cl + σI satisfy
+    Matignon's condition (the region shifted left by σ).  Margins are then those of the
+    specified region.  ``slowest_mode`` (smallest |λ|) and ``decay_rate`` (the largest σ
+    each checked member allows, minimised over them) are reported either way.
     """
     from .lmi import check_solver
 
@@ -245,9 +263,24 @@ def verify(
         seed = validate.integer(seed, "seed", 0)
     solver = check_solver(solver)
     check_magnitude(plant, controller)
+    from .lmi import decay_rates, sector_alpha
+
+    delta = validate.real(stability_margin, "stability_margin", 0)
+    decay = validate.real(decay, "decay", 0)
+    if delta:
+        plant = IntervalPlant(sector_alpha(plant.alpha, delta), plant.A, plant.B, plant.C,
+                              plant.name)
     alpha, C = plant.alpha, plant.C
+    shift = decay * np.eye(plant.n + controller.order)
     A0, B0 = plant.nominal()
-    nominal = matignon_margin(closed_loop(A0, B0, C, controller), alpha)
+    nominal = matignon_margin(closed_loop(A0, B0, C, controller) + shift, alpha)
+    slow, rate = [], []
+
+    def modes(Acl):  # slowest mode and decay rate, of the unshifted closed loops
+        if Acl.shape[-1]:
+            eig = np.linalg.eigvals(Acl)
+            slow.append(float(np.abs(eig).min()))
+            rate.append(float(decay_rates(eig, alpha).min()))
 
     k = plant.uncertain_entries
     enumerate_vertices = 2**k <= vertex_limit
@@ -257,6 +290,8 @@ def verify(
     if enumerate_vertices:
         Av, Bv = plant.vertices()
         Acl_vertices = _members_closed_loop(Av, Bv, C, controller)
+        modes(Acl_vertices)
+        Acl_vertices = Acl_vertices + shift
         mv = matignon_margins(Acl_vertices, alpha)
         worst_v = float(mv.min())
         for i in np.argsort(mv)[:CONFIRM]:
@@ -268,7 +303,9 @@ def verify(
         for start in range(0, samples, CHUNK):  # bounded memory for any sample count
             cnt = min(CHUNK, samples - start)
             As, Bs = plant.sample(cnt, rng)
-            ms = matignon_margins(closed_loop_batch(As, Bs, C, controller), alpha)
+            Acl_s = closed_loop_batch(As, Bs, C, controller)
+            modes(Acl_s)
+            ms = matignon_margins(Acl_s + shift, alpha)
             ms_all.append(float(ms.min()))
             for i in np.argsort(ms)[:CONFIRM]:
                 best.append((float(ms[i]), f"sample {start + int(i)}", As[i], Bs[i]))
@@ -280,13 +317,14 @@ def verify(
 
     counterexample, reason = None, None
     suspects = [c for c in candidates if c[0] < NEAR]
-    bad, undecided = _confirm(plant, controller, suspects) if suspects else (None, None)
+    modes(closed_loop(A0, B0, C, controller)[None])
+    bad, undecided = _confirm(plant, controller, suspects, decay) if suspects else (None, None)
     cert = None
     if bad is None and certificate:
-        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget)
+        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget, decay)
         if not cert.holds:  # rounding may hide an unstable member: check the worst exactly
             rest = [c for c in candidates if c[0] >= NEAR]
-            bad, und2 = _confirm(plant, controller, rest) if rest else (None, None)
+            bad, und2 = _confirm(plant, controller, rest, decay) if rest else (None, None)
             undecided = undecided or und2
     if bad is not None:
         (m, kind, wA, wB), st = bad
@@ -346,4 +384,8 @@ def verify(
         seconds=time.perf_counter() - t0,
         reason=reason,
         marginal=marginal,
+        stability_margin=delta,
+        decay=decay,
+        slowest_mode=min(slow) if slow else None,
+        decay_rate=min(rate) if rate else None,
     )

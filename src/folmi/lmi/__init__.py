@@ -12,6 +12,7 @@ CVXPY is imported only inside functions that build CVXPY objects.
 
 from .check import Recheck, lmi_matrices, max_eig, max_eigs, min_eig, recheck, tolerances
 from .region import (
+    decay_rates,
     eye_kron,
     kron2,
     norm_bound_lmi,
@@ -20,6 +21,7 @@ from .region import (
     q_matrix,
     region_size,
     sector,
+    sector_alpha,
     sector_angle,
     shifted_product,
     sym,
@@ -37,5 +39,5 @@ __all__ = [
     "max_eig", "max_eigs", "min_eig", "norm_bound_lmi", "positivity_matrix", "q_form",
     "q_floor", "q_matrix", "recheck", "region_size", "sector", "sector_angle", "shifted_product",
     "solve_problem", "sym", "theta_kron", "theta_matrix", "tolerances", "uncertainty_blocks",
-    "uses_lemma3",
+    "uses_lemma3", "decay_rates", "sector_alpha",
 ]

@@ -30,6 +30,8 @@ __all__ = [
     "eye_kron",
     "norm_bound_lmi",
     "region_size",
+    "sector_alpha",
+    "decay_rates",
     "q_floor",
     "sym",
 ]
@@ -56,6 +58,30 @@ def theta_matrix(alpha: float, published: bool = False) -> np.ndarray:
 def q_floor(alpha: float) -> float:
     """ρ with σ_min(Q) >= ρ λ_min(X): 1 for Q = X (α >= 1), 2 cos θ for Q = rX + r̄X̄."""
     return 1.0 if uses_lemma3(alpha) else 2 * float(np.cos(sector_angle(alpha)))
+
+
+def sector_alpha(alpha: float, stability_margin: float = 0.0) -> float:
+    """α' = α + 2δ/π: |arg λ| > α'π/2 is |arg λ| > απ/2 + δ (δ in radians, α' < 2)."""
+    delta = float(stability_margin)
+    if not np.isfinite(delta) or delta < 0:
+        raise ValueError(f"stability_margin must be >= 0 (radians), got {stability_margin}")
+    a = alpha + 2 * delta / np.pi
+    if not a < 2:
+        raise ValueError(f"stability_margin {delta:g} rad is too large for alpha = {alpha:g}: "
+                         f"it must be < (2 - alpha) pi/2 = {(2 - alpha) * np.pi / 2:.4g}")
+    return float(a)
+
+
+def decay_rates(eigenvalues: np.ndarray, alpha: float) -> np.ndarray:
+    """The largest σ with λ + σ in the stable region |arg z| > απ/2, per eigenvalue.
+
+    For λ = x + iy: σ_max = |y| cot(απ/2) − x (both lemmas; −x at α = 1).  The decay rate of a
+    matrix is the minimum over its eigenvalues; a stable matrix has a positive one.
+    """
+    lam = np.asarray(eigenvalues)
+    phi = alpha * np.pi / 2
+    cot = 0.0 if alpha == 1 else np.cos(phi) / np.sin(phi)
+    return np.abs(lam.imag) * cot - lam.real
 
 
 def region_size(N: int, alpha: float) -> int:

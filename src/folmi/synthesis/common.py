@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..defaults import GAIN_RTOL
-from ..lmi import q_floor
+from ..lmi import q_floor, sector_alpha
 from ..models import IntervalPlant
 from .options import DesignOptions
 from .result import DesignResult
@@ -33,15 +33,8 @@ def validate_order(order) -> int:
 
 
 def design_alpha(alpha: float, stability_margin: float = 0.0) -> float:
-    """α' = α + 2δ/π: |arg λ| > α'π/2 is |arg λ| > απ/2 + δ (δ in radians)."""
-    delta = float(stability_margin)
-    if not np.isfinite(delta) or delta < 0:
-        raise ValueError(f"stability_margin must be >= 0 (radians), got {stability_margin}")
-    a = alpha + 2 * delta / np.pi
-    if not a < 2:
-        raise ValueError(f"stability_margin {delta:g} rad is too large for alpha = {alpha:g}: "
-                         f"it must be < (2 - alpha) pi/2 = {(2 - alpha) * np.pi / 2:.4g}")
-    return float(a)
+    """α' = α + 2δ/π (see :func:`folmi.lmi.sector_alpha`)."""
+    return sector_alpha(alpha, stability_margin)
 
 
 def shifted_plant(plant: IntervalPlant, stability_margin: float = 0.0) -> IntervalPlant:

@@ -23,8 +23,11 @@ class DesignOptions:
     """Every option of :func:`folmi.design`; each method reads the ones it uses.
 
     Goals (every method): ``stability_margin`` δ (radians, the sector of α + 2δ/π),
-    ``gain_bound`` on ‖[[D_C, C_C], [B_C, A_C]]‖₂.  Verification: ``samples``, ``seed``,
-    ``vertex_limit``, ``solver``.  One-shot LMIs ("paper", "exact", "scaled", "vertex"):
+    ``decay`` σ (eigenvalues of A_cl + σI in the stable region), ``gain_bound`` on
+    ‖[[D_C, C_C], [B_C, A_C]]‖₂; ``objective`` "first" (the first certified controller,
+    cheapest method first), "margin", "decay" or "gain" (see :func:`folmi.design`).
+    Verification: ``samples``, ``seed``, ``vertex_limit``, ``solver``.
+    One-shot LMIs ("paper", "exact", "scaled", "vertex"):
     ``margin`` (LMI ≼ −margin·I with P ≽ I), ``exact`` (exact recovery constraints),
     ``lmi_objective``, ``compressed`` ("paper"), ``multiplier`` ("scaled"),
     ``cut_initial`` / ``cut_add`` / ``max_rounds`` ("vertex").  "iterative": ``initial``,
@@ -37,7 +40,10 @@ class DesignOptions:
     seed: int | None = defaults.SEED
     vertex_limit: int = defaults.VERTEX_LIMIT
     stability_margin: float = 0.0
+    decay: float = 0.0  # σ: eigenvalues of A_cl + σI satisfy Matignon's condition
     gain_bound: float | None = None
+    objective: str = "first"  # first | margin | decay | gain (see folmi.design)
+    objective_budget: float = 120.0  # seconds for an objective's search
     margin: float | None = None  # None: LMI_MARGIN for the one-shot LMIs
     progress: Progress = field(default=None, compare=False)
     exact: bool = False
@@ -66,6 +72,13 @@ class DesignOptions:
                 or sm < 0:
             raise ValueError(f"stability_margin must be a finite number >= 0 (radians), "
                              f"got {sm!r}")
+        dc = self.decay
+        if isinstance(dc, bool) or not isinstance(dc, int | float) or not math.isfinite(dc) \
+                or dc < 0:
+            raise ValueError(f"decay must be a finite number >= 0, got {dc!r}")
+        if self.objective not in ("first", "margin", "decay", "gain"):
+            raise ValueError("objective must be 'first', 'margin', 'decay' or 'gain', got "
+                             f"{self.objective!r}")
         g = self.gain_bound
         if g is not None and (isinstance(g, bool) or not isinstance(g, int | float)
                               or not math.isfinite(g) or not g > 0):

@@ -83,10 +83,17 @@ class DesignResult:
     selected_method: str | None = None  # "auto": the method whose controller is returned
     margin_verdict: Verdict | None = None  # verdict on the sector of α' (δ > 0)
     details: dict = field(default_factory=dict)
+    spec: dict = field(default_factory=dict)  # requested / achieved / met per specification
+    reduced_controller: Controller | None = None  # a lower-order equivalent, if one exists
 
     def __post_init__(self) -> None:
         if self.controller is not None and self.gain_norm is None:
             self.gain_norm = self.controller.gain_norm()
+
+    @property
+    def spec_met(self) -> bool:
+        """True if every requested specification is certified (vacuous without any)."""
+        return all(v.get("met") for v in self.spec.values())
 
     @property
     def verdict(self) -> Verdict | None:
@@ -130,6 +137,8 @@ class DesignResult:
             d["margin_verdict"] = None if self.margin_verdict is None else str(
                 self.margin_verdict)
         d.update(self.details)
+        if self.reduced_controller is not None:
+            d["reduced_order"] = self.reduced_controller.order
         return d
 
     def to_dict(self) -> dict:
@@ -137,4 +146,6 @@ class DesignResult:
         out: dict = {"design": self.design_dict()}
         out["controller"] = self.controller.to_dict() if self.controller else None
         out["verification"] = self.verification.to_dict() if self.verification else None
+        if self.spec:
+            out["spec"] = self.spec
         return out
