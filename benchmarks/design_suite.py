@@ -1,22 +1,29 @@
-"""Certified-synthesis suite (issue 4): how many plants get a *certified* controller.
+"""Certified-synthesis suite (issues 4 and 15), run on ``folmi.sweep``: how many plants get a
+*certified* controller, and the wall time of the same sweep on 1 and 2 Dask workers.
 
 A seeded set of random interval plants (n = 2..4, l and m in {1, 2}, α spread over
 (0, 2), unstable nominal plants, 2-12 uncertain entries, radii from 1 % to 30 %) plus
-the paper's two examples.  For each method and n_c in {0, 1}: ``folmi.design`` (which
-verifies), then an independent re-verification of every certified controller with fresh
-samples and seed (a refuted certificate would be a bug).  Prints a Markdown table.
+the paper's two examples.  For each method and n_c in {0, 1}: one sweep task that runs
+``folmi.design`` (which verifies), then an independent re-verification of every certified
+controller with fresh samples and seed (a refuted certificate would be a bug).  The same
+sweep runs once per ``--workers`` count, each on its own LocalCluster (worker processes
+warmed up before the clock starts); the table is the last run's, and the verdicts of the
+runs are compared.  Prints Markdown.
 
-    python benchmarks/design_suite.py [--plants 40] [--methods paper,...,auto] [--out FILE]
-                                      [--nominal-check]
+    python benchmarks/design_suite.py [--plants 4] [--methods paper,...,auto] [--orders 0,1]
+                                      [--workers 1,2] [--nominal-check] [--full]
+                                      [--out FILE] [--csv FILE]
 
-``--nominal-check``: for every plant and order that ``auto`` leaves uncertified, run
-``auto`` on the nominal plant (radii 0) too: if even that fails, no controller of that
-order was found for the plant without uncertainty (likely none exists).
+``--full``: the whole suite (40 random plants, --nominal-check), about 15 min per worker
+count on 2 cores.  ``--nominal-check``: for every plant and order that ``auto`` leaves
+uncertified, run ``auto`` on the nominal plant (radii 0: scale 0 in the sweep) too: if even
+that fails, no controller of that order was found for the plant without uncertainty.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
@@ -30,6 +37,7 @@ from folmi.stability import matignon_margin
 
 METHODS = ("paper", "exact", "scaled", "vertex", "iterative", "auto")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+RECHECK = {"samples": 20_000, "seed": 987_654}
 
 
 def random_plant(seed: int) -> IntervalPlant:
@@ -65,90 +73,173 @@ def plants(count: int) -> list[IntervalPlant]:
     return out + [random_plant(1000 + s) for s in range(count)]
 
 
-def run(count: int, methods: list[str], orders: list[int], out, nominal_check: bool = False,
-        command: str = "") -> None:
-    rows: dict[tuple[str, int], list[tuple[str, float]]] = {}
-    refuted: list[str] = []
+def local_client(workers: int):
+    """A LocalCluster of ``workers`` processes, warmed up (see :func:`_warm_up`)."""
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    client = Client(cluster)
+    client.wait_for_workers(workers)
+    client.run(_warm_up)
+    return client, cluster
+
+
+def _warm_up() -> None:
+    """Import folmi and make one small design in a worker (CVXPY and the solver load lazily)."""
+    import folmi.sweep
+
+    one = IntervalMatrix(np.array([[0.9]]), np.array([[1.1]]))
+    folmi.design(IntervalPlant(0.8, one, one, np.eye(1), "warm-up"), 0, method="paper",
+                 samples=10)
+
+
+def verdict_cell(row) -> str:
+    """The suite's verdict of one sweep row (as before the sweep: 'skipped' for a ValueError,
+    e.g. too many vertices for "vertex"; 'REFUTED (...)' if the re-check disagrees)."""
+    v = row["verdict"]
+    if v == "error":
+        return "skipped" if row["error"].startswith("ValueError") else "error"
+    if v == "certified" and row["recheck_verdict"] != "certified":
+        return f"REFUTED ({row['recheck_verdict']})"
+    return v
+
+
+def run(count: int, methods: list[str], orders: list[int], worker_counts: list[int], out,
+        nominal_check: bool = False, command: str = "", csv_out: str | None = None) -> None:
     ps = plants(count)
     print(f"# design suite: {len(ps)} plants, methods {', '.join(methods)}, orders {orders}",
           file=out, flush=True)
     if command:
         print(f"\nProduced by `{command}`.", file=out)
-    uncertified: list[tuple[IntervalPlant, int]] = []
+    runs = []  # (workers, start s, DataFrame)
+    for i, w in enumerate(worker_counts):
+        t0 = time.perf_counter()
+        client, cluster = local_client(w)
+        start = time.perf_counter() - t0
+        try:
+            print(f"design_suite: sweep on {w} worker{'s' * (w != 1)}", file=sys.stderr)
+            last = i == len(worker_counts) - 1
+            df = folmi.sweep(ps, orders=orders, scale=[1.0], methods=methods, client=client,
+                             recheck=RECHECK, progress=True, out=csv_out if last else None)
+            runs.append((w, start, df))
+            if last:
+                table(df, ps, methods, orders, out)
+                if nominal_check:
+                    check_nominal(df, ps, orders, client, out)
+        finally:
+            client.close()
+            cluster.close()
+    timings(runs, out)
+
+
+def table(df, ps: list[IntervalPlant], methods: list[str], orders: list[int], out) -> None:
     print("\n| plant | n | l | m | alpha | k | n_c | " + " | ".join(methods) + " |", file=out)
-    print("|---" * (7 + len(methods)) + "|", file=out, flush=True)
+    print("|---" * (7 + len(methods)) + "|", file=out)
+    rows = {(r["plant_name"], r["order"], r["method"]): r for r in df.to_dict("records")}
     for p in ps:
         for nc in orders:
             cells = []
             for meth in methods:
-                t0 = time.perf_counter()
-                try:
-                    r = folmi.design(p, nc, method=meth)
-                    verdict = r.verdict or "none"
-                except ValueError as exc:  # e.g. too many vertices for "vertex"
-                    verdict, r = "skipped", None
-                    print(f"  {p.name} {meth}: {exc}", file=sys.stderr)
-                dt = time.perf_counter() - t0
-                if verdict == "certified":  # independent re-check, fresh samples and seed
-                    again = folmi.verify(p, r.controller, samples=20_000, seed=987_654)
-                    if again.verdict != "certified":
-                        refuted.append(f"{p.name} n_c={nc} {meth}: {again.verdict}")
-                        verdict = f"REFUTED ({again.verdict})"
-                rows.setdefault((meth, nc), []).append((verdict, dt))
-                if meth == "auto" and verdict != "certified":
-                    uncertified.append((p, nc))
-                sel = r.extra.get("selected_method") if r is not None else None
-                cells.append(f"{verdict}{' (' + sel + ')' if sel else ''} {dt:.1f}s")
+                r = rows[(p.name, nc, meth)]
+                sel = f" ({r['selected_method']})" if r["selected_method"] else ""
+                dt = r["seconds"] if math.isnan(r["design_seconds"]) else r["design_seconds"]
+                cells.append(f"{verdict_cell(r)}{sel} {dt:.1f}s")
             print(f"| {p.name} | {p.n} | {p.l} | {p.m} | {p.alpha:.2f} | "
-                  f"{p.uncertain_entries} | {nc} | " + " | ".join(cells) + " |",
-                  file=out, flush=True)
+                  f"{p.uncertain_entries} | {nc} | " + " | ".join(cells) + " |", file=out)
     print(f"\n## Summary ({len(ps)} plants)\n", file=out)
     head = "| method | " + " | ".join(f"certified n_c={nc}" for nc in orders)
     print(head + " | refuted | median s | worst s |", file=out)
     print("|---" * (4 + len(orders)) + "|", file=out)
+    refuted = []
     for meth in methods:
-        counts, times, bad = [], [], 0
-        for nc in orders:
-            rs = rows.get((meth, nc), [])
-            counts.append(sum(v == "certified" for v, _ in rs))
-            times += [t for _, t in rs]
-            bad += sum(v.startswith("REFUTED") for v, _ in rs)
+        g = df[df["method"] == meth]
+        cells = [g[g["order"] == nc].apply(verdict_cell, axis=1) for nc in orders]
+        counts = [int((c == "certified").sum()) for c in cells]
+        bad = [f"{r['plant_name']} n_c={r['order']} {meth}: {verdict_cell(r)}"
+               for r in g.to_dict("records") if verdict_cell(r).startswith("REFUTED")]
+        refuted += bad
+        times = g["design_seconds"].fillna(g["seconds"])
         print(f"| {meth} | " + " | ".join(str(c) for c in counts)
-              + f" | {bad} | {statistics.median(times):.2f} | {max(times):.2f} |", file=out)
+              + f" | {len(bad)} | {statistics.median(times):.2f} | {max(times):.2f} |",
+              file=out)
     print(f"\nrefuted certificates: {refuted or 'none'}", file=out, flush=True)
-    if nominal_check and uncertified:
-        found = []
-        for p, nc in uncertified:
-            A0, B0 = p.nominal()
-            nom = IntervalPlant(p.alpha, IntervalMatrix.certain(A0), IntervalMatrix.certain(B0),
-                                p.C, p.name)
-            r = folmi.design(nom, nc, method="auto", samples=0)
-            if r.verdict == "certified":
-                found.append(f"{p.name} n_c={nc}")
-        print(f"\nnominal check: of the {len(uncertified)} plant/order pairs that auto left "
-              f"uncertified, {len(found)} have a certified controller for the nominal plant "
-              f"(radii 0): {', '.join(found) or 'none'}; for the other "
-              f"{len(uncertified) - len(found)} no controller of that order was found even "
-              "without uncertainty.", file=out, flush=True)
+
+
+def check_nominal(df, ps: list[IntervalPlant], orders: list[int], client, out) -> None:
+    """auto on the nominal plant (scale 0) of every plant/order pair that auto left
+    uncertified."""
+    auto = df[df["method"] == "auto"]
+    left = [(r["plant_name"], r["order"]) for r in auto.to_dict("records")
+            if verdict_cell(r) != "certified"]
+    if not left:
+        return
+    by_name = {p.name: p for p in ps}
+    found: list[tuple[str, int]] = []
+    for nc in orders:
+        names = [name for name, o in left if o == nc]
+        if not names:
+            continue
+        nom = folmi.sweep([by_name[n] for n in names], orders=[nc], scale=[0.0],
+                          methods=["auto"], samples=0, client=client)
+        found += [(r["plant_name"], nc) for r in nom.to_dict("records")
+                  if r["verdict"] == "certified"]
+    found.sort(key=left.index)
+    names = [f"{name} n_c={nc}" for name, nc in found]
+    print(f"\nnominal check: of the {len(left)} plant/order pairs that auto left "
+          f"uncertified, {len(found)} have a certified controller for the nominal plant "
+          f"(radii 0): {', '.join(names) or 'none'}; for the other "
+          f"{len(left) - len(found)} no controller of that order was found even "
+          "without uncertainty.", file=out, flush=True)
+
+
+def timings(runs, out) -> None:
+    print("\n## Wall time of the sweep (LocalCluster, one thread per worker process)\n",
+          file=out)
+    print("| workers | tasks | wall s | sum of task s | cluster start s |", file=out)
+    print("|---|---|---|---|---|", file=out)
+    for w, start, df in runs:
+        f = df.attrs["sweep"]
+        print(f"| {w} | {f['ran']} | {f['seconds']:.1f} | {df['seconds'].sum():.1f} | "
+              f"{start:.1f} |", file=out)
+    if len(runs) >= 2:
+        (w1, _, d1), (w2, _, d2) = runs[0], runs[-1]
+        ratio = d1.attrs["sweep"]["seconds"] / d2.attrs["sweep"]["seconds"]
+        same = sum(verdict_cell(a) == verdict_cell(b) for a, b in
+                   zip(d1.to_dict("records"), d2.to_dict("records"), strict=True))
+        print(f"\nwall time {w1} worker{'s' * (w1 != 1)} / {w2} workers: {ratio:.2f}; "
+              f"verdicts identical in {same} of {len(d1)} cells (iterative and auto stop "
+              "at a time limit, so a loaded machine can change a verdict)", file=out)
+    out.flush()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--plants", type=int, default=40, help="random plants (default 40)")
+    ap.add_argument("--plants", type=int, default=4, help="random plants (default 4)")
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--orders", default="0,1")
-    ap.add_argument("--out", help="also write the table to this file")
+    ap.add_argument("--workers", default="1,2", help="worker counts to time (default 1,2)")
+    ap.add_argument("--full", action="store_true",
+                    help="the whole suite: 40 random plants and --nominal-check")
+    ap.add_argument("--out", help="also write the Markdown to this file")
+    ap.add_argument("--csv", help="write the rows of the last sweep to this file (.csv)")
     ap.add_argument("--nominal-check", action="store_true",
                     help="re-run auto on the nominal plant of every uncertified pair")
     args = ap.parse_args()
+    if args.full:
+        args.plants, args.nominal_check = 40, True
     methods = [m for m in args.methods.split(",") if m]
     orders = [int(o) for o in args.orders.split(",")]
+    workers = [int(w) for w in args.workers.split(",")]
     command = "python benchmarks/design_suite.py " + " ".join(sys.argv[1:])
     if args.out:
         with open(args.out, "w") as fh:
-            run(args.plants, methods, orders, _Tee(fh), args.nominal_check, command)
+            run(args.plants, methods, orders, workers, _Tee(fh), args.nominal_check, command,
+                args.csv)
     else:
-        run(args.plants, methods, orders, sys.stdout, args.nominal_check, command)
+        run(args.plants, methods, orders, workers, sys.stdout, args.nominal_check, command,
+            args.csv)
 
 
 class _Tee:

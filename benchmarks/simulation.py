@@ -15,7 +15,15 @@ whole run takes a few minutes (the O(N^2) schemes at N = 1e5); --abm-max / --dir
 limit them.  Also: the exact method's time for 1e3 points and
 its agreement between the two Mittag-Leffler routes.
 
+Mixed orders (issue 14): folmi's block-Toeplitz FFT Newton scheme (one order per state)
+against the same scheme by forward substitution (O(n^2 N^2), full memory, numpy), in the
+same run, on (a) a block-diagonal system with orders 0.8 and 1.3 (error against the exact
+Mittag-Leffler solution of each block) and (b) Example 1 with Table 1's n_c = 1 controller
+realised by Oustaloup's approximation (N = 4, band 1e-2..1e4): plant order 0.75, nine
+controller states of order 1.  The time ratios t(10 N)/t(N) show the scaling.
+
 Run:  python benchmarks/simulation.py [--out benchmarks/simulation-results.md]
+      python benchmarks/simulation.py --mixed-only   (the mixed-order part alone, ~1 min)
 """
 
 from __future__ import annotations
@@ -30,7 +38,7 @@ import numpy as np
 import scipy
 
 from folmi.models import Controller, IntervalMatrix, IntervalPlant, closed_loop
-from folmi.simulation import simulate, trapezoid_weights
+from folmi.simulation import simulate, simulate_closed_loop, trapezoid_weights
 
 T_FINAL = 10.0
 X0 = np.array([1.0, -1.0, 0.5])
@@ -91,13 +99,98 @@ def abm_full_memory(A: np.ndarray, alpha: float, N: int) -> np.ndarray:
     return x
 
 
+MIXED_BLOCKS = np.array([[-1.0, 2.0, 0.0, 0.0], [-2.0, -1.0, 0.0, 0.0],
+                         [0.0, 0.0, -2.0, 1.0], [0.0, 0.0, -1.0, -1.0]])
+MIXED_ORDERS = [0.8, 0.8, 1.3, 1.3]
+MIXED_X0 = [1.0, -1.0, 1.0, 0.5]
+
+
+def mixed_orders(direct_max: int) -> list[str]:
+    """Rows of the mixed-order table: folmi (FFT Newton) and forward substitution O(N^2)."""
+    p1 = problems_plant_1()
+    ctrl = Controller([[-5.55]], [[-0.43]], [[-1.25]], [[-26.55]])  # Table 1, n_c = 1
+    real = ctrl.realize("oustaloup", alpha=0.75, band=(1e-2, 1e4), order=4)
+    rows = [
+        "",
+        "Mixed orders (block Toeplitz system, FFT Newton inversion of the matrix power "
+        "series), against forward substitution of the same scheme (O(n^2 N^2)):",
+        "",
+        "| problem | states | N | folmi (s) | t(N)/t(N/10) | direct O(N^2) (s) "
+        "| t(N)/t(N/10) | speed-up | max diff | error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in ("blocks (0.8 / 1.3), t in [0, 1]", "Ex. 1 + Oustaloup n_c = 1, t in [0, 10]"):
+        prev_f = prev_d = None
+        for N in NS:
+            if name.startswith("blocks"):
+                def run(method, N=N):
+                    return simulate(MIXED_BLOCKS, alpha=MIXED_ORDERS, t_final=1.0, steps=N,
+                                    x0=MIXED_X0, method=method)
+                states = 4
+            else:
+                def run(method, N=N):
+                    return simulate_closed_loop(p1, real, t_final=T_FINAL, steps=N,
+                                                x0=np.ones(3), method=method)
+                states = 12
+            tf, res = best_time(1 if N >= 100_000 else 3, run, "trapezoid")
+            x = states_of(res)
+            if name.startswith("blocks"):
+                pick = np.concatenate([np.arange(min(300, N)), np.arange(300, N + 1, 97)])
+                exact = simulate(MIXED_BLOCKS, alpha=MIXED_ORDERS, t=res.time[pick],
+                                 x0=MIXED_X0, method="exact")
+                err = f"{np.max(np.abs(x[pick] - states_of(exact))):.1e} (vs exact)"
+            else:
+                ideal = simulate_closed_loop(p1, ctrl, t_final=T_FINAL, steps=N, x0=np.ones(3),
+                                             method="trapezoid")
+                err = f"{np.max(np.abs(x[:, :3] - states_of(ideal)[:, :3])):.1e} (vs ideal loop)"
+            rf = "" if prev_f is None else f"{tf / prev_f:.1f}"
+            prev_f = tf
+            td_s = rd = ratio = diff = "n/a"
+            if N <= direct_max:
+                td, dres = best_time(1, run, "trapezoid-direct")
+                td_s, ratio = f"{td:.3g}", f"{td / tf:.0f}x"
+                diff = f"{np.max(np.abs(states_of(dres) - x)):.1e}"
+                rd = "" if prev_d is None else f"{td / prev_d:.1f}"
+                prev_d = td
+            row = (f"| {name} | {states} | {N:.0e} | {tf:.3g} | {rf} | {td_s} | {rd} | {ratio} "
+                   f"| {diff} | {err} |")
+            print(row, flush=True)
+            rows.append(row)
+    return rows
+
+
+def problems_plant_1() -> IntervalPlant:
+    A1 = IntervalMatrix(
+        [[2, -8, 1], [9, 6, 1], [1, 2, -1]], [[2.5, -7, 1.5], [9.5, 6.5, 1.5], [1.5, 2.5, -0.5]]
+    )
+    B1 = IntervalMatrix([[1], [-1], [0]], [[1.5], [-0.6], [0]])
+    return IntervalPlant(0.75, A1, B1, [[1.0, 0.0, 1.0]])
+
+
+def states_of(res) -> np.ndarray:
+    return np.asarray(res.states).reshape(res.nstates, -1).T
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", help="also write the markdown tables to this file")
     parser.add_argument("--abm-max", type=int, default=100_000, help="largest N for ABM")
     parser.add_argument("--direct-max", type=int, default=100_000, help="largest N, direct")
+    parser.add_argument("--mixed-direct-max", type=int, default=10_000,
+                        help="largest N of the O(N^2) mixed-order scheme (default 1e4)")
+    parser.add_argument("--mixed-only", action="store_true",
+                        help="run the mixed-order part only")
     args = parser.parse_args()
     load0 = os.getloadavg()[0]
+    if args.mixed_only:
+        rows = mixed_orders(args.mixed_direct_max)
+        text = "\n".join(rows) + f"\n\nload average {load0:.1f} at the start, " \
+            f"{os.getloadavg()[0]:.1f} at the end\n"
+        print(text)
+        if args.out:
+            with open(args.out, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        return
 
     lines = [
         "# Simulation benchmark (benchmarks/simulation.py)",
@@ -166,9 +259,10 @@ def main() -> None:
         )
         print(row, flush=True)
         exact_lines.append(row)
+    mixed_lines = mixed_orders(args.mixed_direct_max)
     loads = f"load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
     lines[2] += f" Wall times are best of 3 (1 for the O(N^2) schemes), {loads}."
-    text = "\n".join(lines + exact_lines) + "\n"
+    text = "\n".join(lines + exact_lines + mixed_lines) + "\n"
     print()
     print(text)
     if args.out:

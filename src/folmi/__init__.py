@@ -1,25 +1,73 @@
 """folmi: robust controllers for fractional-order interval systems, designed and certified."""
 
-from .io import InputError, load_controller, load_plant
+from importlib import import_module
+
+from .errors import InputError, SolverFailure
+from .io import load_controller, load_plant
 from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop, closed_loop_batch
-from .plotting import plot_eigenvalues, plot_response
-from .simulation import SimulationResult, simulate, simulate_closed_loop
-from .stability import Verification, matignon_margin, verify
-from .synthesis import DesignResult, design
-from .uncertainty import decompose
 
 __version__ = "0.1.0"
 
+# heavy parts (CVXPY, matplotlib, python-control, dask) load on first use
+_LAZY = {
+    "plot_eigenvalues": "plotting",
+    "plot_response": "plotting",
+    "SimulationResult": "simulation",
+    "simulate": "simulation",
+    "simulate_closed_loop": "simulation",
+    "Verdict": "stability",
+    "Verification": "stability",
+    "matignon_margin": "stability",
+    "verify": "stability",
+    "DesignOptions": "synthesis",
+    "DesignResult": "synthesis",
+    "design": "synthesis",
+    "decompose": "uncertainty",
+    "robust_margin": "margin",
+    "RobustMargin": "margin",
+    "frequency_response": "frequency",
+    "nyquist_count": "frequency",
+    "stability_margins": "frequency",
+    "plot_bode": "plotting",
+    "Realization": "realization",
+    "load_realization": "realization",
+    "realize": "realization",
+    "json_schema": "schema",
+}
+
+
+def __getattr__(name: str):
+    # folmi.sweep: the module folmi/sweep.py, imported on first use (it imports dask only when
+    # a sweep runs); the module is callable: folmi.sweep(plants, ...) runs folmi.sweep.sweep
+    if name == "sweep":
+        import importlib
+
+        return importlib.import_module(f"{__name__}.sweep")
+    if name in _LAZY:
+        value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY) | {"sweep"})
+
+
 __all__ = [
     "Controller",
+    "DesignOptions",
     "DesignResult",
     "InputError",
+    "SolverFailure",
+    "Verdict",
     "SimulationResult",
     "IntervalMatrix",
     "IntervalPlant",
     "Verification",
     "closed_loop",
     "closed_loop_batch",
+    "robust_margin",
     "decompose",
     "design",
     "load_controller",
@@ -29,6 +77,14 @@ __all__ = [
     "plot_response",
     "simulate",
     "simulate_closed_loop",
+    "sweep",
     "verify",
+    "frequency_response",
+    "nyquist_count",
+    "stability_margins",
+    "plot_bode",
+    "Realization",
+    "load_realization",
+    "realize",
     "__version__",
 ]

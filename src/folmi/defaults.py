@@ -37,10 +37,11 @@ ITERATIVE_TIME_LIMIT = 60.0  # seconds for method "iterative" on its own
 
 # simulation and figures
 FIGURE_SAMPLES = 200  # random members drawn in eigenvalue figures
+FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}  # figure file types
 
 # limits: inputs and resources the command line refuses (exit 2) before computing
 MAX_FILE_BYTES = 16 * 2**20  # plant, controller and certificate files: at most 16 MiB
-MAX_NESTING = 32  # tables/arrays nested deeper than this in an input file are refused
+MAX_NESTING = 256  # tables/arrays nested deeper than this in an input file are refused
 MAX_ENTRY = 1e150  # |entry| of a matrix in an input file (products would overflow)
 MAX_SAMPLES = 10**7  # --samples
 MAX_VERTEX_LIMIT = 2**24  # --vertex-limit: vertex enumeration beyond 2^24 is refused

@@ -239,6 +239,35 @@ class IntervalPlant(_ArrayValue):
                 "B": {"lower": self.B.lower.tolist(), "upper": self.B.upper.tolist()},
                 "C": self.C.tolist()}
 
+    # --- python-control interop: thin wrappers of folmi.interop (issue 13) ---------------
+    @classmethod
+    def from_statespace(cls, sys, alpha: float, *, rel=None, abs=None, lower=None,
+                        upper=None, name: str = "") -> IntervalPlant:
+        """An interval plant around a continuous ``control.StateSpace`` (D = 0); see
+        :func:`folmi.interop.plant_from_statespace`."""
+        from .interop import plant_from_statespace
+
+        return plant_from_statespace(sys, alpha, rel=rel, abs=abs, lower=lower, upper=upper,
+                                     name=name)
+
+    @classmethod
+    def from_arrays(cls, alpha: float, A, B, C, *, rel=None, abs=None, lower=None,
+                    upper=None, name: str = "") -> IntervalPlant:
+        """An interval plant around the nominal arrays A, B, C; see
+        :func:`folmi.interop.plant_from_arrays`."""
+        from .interop import plant_from_arrays
+
+        return plant_from_arrays(alpha, A, B, C, rel=rel, abs=abs, lower=lower, upper=upper,
+                                 name=name)
+
+    def nominal_statespace(self):
+        """``control.ss(A0, B0, C, 0)``, the nominal plant (α stays in ``self.alpha``); see
+        :func:`folmi.interop.nominal_statespace`."""
+        from .interop import nominal_statespace
+
+        return nominal_statespace(self)
+    # --- end of python-control interop -----------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class Controller(_ArrayValue):
@@ -338,10 +367,69 @@ class Controller(_ArrayValue):
         C = np.hstack([self.C_C, np.zeros((l, k))])
         return Controller(A, B, C, self.D_C.copy())
 
+    def minimal(self, tol: float = 1e-9) -> Controller:
+        """An equivalent controller of the lowest order found: uncontrollable or unobservable
+        modes removed (a Kalman decomposition, valid in the variable s^α), or a static
+        gain when the dynamic part C_C (s^α I − A_C)⁻¹ B_C is negligible against D_C
+        (‖B_C‖‖C_C‖ <= tol·max(‖D_C‖, 1)·min |λ(A_C)|)."""
+        if not self.order:
+            return self
+        eig = np.linalg.eigvals(self.A_C)
+        scale = max(float(np.linalg.norm(self.D_C, 2)), 1.0) * float(np.abs(eig).min())
+        if np.linalg.norm(self.B_C, 2) * np.linalg.norm(self.C_C, 2) <= tol * scale:
+            return Controller.static(self.D_C)
+        A, B, C = _minimal_part(self.A_C, self.B_C, self.C_C, tol)
+        if A.shape[0] >= self.order:
+            return self
+        if A.shape[0] == 0:
+            return Controller.static(self.D_C)
+        return Controller(A, B, C, self.D_C)
+
     def to_dict(self) -> dict:
         """All four matrices as lists of rows (empty lists of rows for order 0)."""
         return {"order": self.order, "A_C": self.A_C.tolist(), "B_C": self.B_C.tolist(),
                 "C_C": self.C_C.tolist(), "D_C": self.D_C.tolist()}
+
+    # --- realisations: thin wrappers of folmi.realization (issue 14) ---------------------
+    def realize(self, method: str = "oustaloup", alpha: float | None = None, band=None,
+                order: int = 4, **kwargs):
+        """Integer-order or discrete realisation; see :func:`folmi.realization.realize`."""
+        from .realization import realize
+
+        return realize(self, method, alpha, band, order, **kwargs)
+
+    def to_statespace(self):
+        """control.StateSpace(A_C, B_C, C_C, D_C): the controller itself when α = 1."""
+        from .realization import controller_to_statespace
+
+        return controller_to_statespace(self)
+
+    @classmethod
+    def from_statespace(cls, sys) -> Controller:
+        """The Controller with the matrices of a continuous python-control StateSpace."""
+        from .realization import controller_from_statespace
+
+        return controller_from_statespace(sys)
+    # --- end of realisations ---------------------------------------------------------------
+
+
+def _minimal_part(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float):
+    """(A, B, C) restricted to the controllable, then observable, subspace (orthonormal
+    bases from SVDs of the Krylov matrices; the transfer function is unchanged)."""
+    n = A.shape[0]
+    K = np.hstack([np.linalg.matrix_power(A, i) @ B for i in range(n)])
+    U, s, _ = np.linalg.svd(K)
+    r = int(np.sum(s > tol * max(float(s[0]) if s.size else 0.0, 1.0)))
+    T = U[:, :r]
+    A, B, C = T.T @ A @ T, T.T @ B, C @ T
+    O = np.vstack([C @ np.linalg.matrix_power(A, i) for i in range(r)]) if r else \
+        np.zeros((0, 0))
+    if r == 0:
+        return A, B, C
+    _, s, Vt = np.linalg.svd(O)
+    q = int(np.sum(s > tol * max(float(s[0]) if s.size else 0.0, 1.0)))
+    T = Vt[:q].T
+    return T.T @ A @ T, T.T @ B, C @ T
 
 
 def closed_loop(A, B, C, controller: Controller) -> np.ndarray:

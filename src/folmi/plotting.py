@@ -22,10 +22,15 @@ from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
+from .defaults import FIGURE_FORMATS as _FORMATS
+from .defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from .models import Controller, IntervalPlant, closed_loop_batch, iter_chunks
-from .stability import DEFAULT_VERTEX_LIMIT
 
 __all__ = [
+    "BodePlot",
+    "RealizationPlot",
+    "plot_bode",
+    "plot_realized_response",
     "OPEN_LOOP_COLOR",
     "CLOSED_LOOP_COLOR",
     "RESPONSE_COLORS",
@@ -47,7 +52,7 @@ RESPONSE_COLORS = ["#000000", "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F
 STATE_STYLES = ["-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3))]
 
 
-FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+FIGURE_FORMATS = _FORMATS
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: float = 150) -> None:
@@ -345,3 +350,269 @@ def plot_response(
         leg = ax.legend(fontsize="small", ncol=ncol, loc="upper center",  # below: hides nothing
                         bbox_to_anchor=(0.5, -0.14), frameon=False)
     return ResponsePlot(ax, all_lines, responses, members, leg)
+
+
+# ------------------------------------------------------------------------------- Bode
+
+
+BODE_NOMINAL_COLOR = "#000000"
+BODE_FAMILY_COLOR = "#0072B2"
+BODE_MARGIN_COLOR = "#D55E00"
+
+
+@dataclass
+class BodePlot:
+    """What :func:`plot_bode` drew, and the data it drew.
+
+    ``axes``: (magnitude, phase); ``omega`` (W,) rad per time unit; ``nominal`` (W,) complex
+    response of the drawn channel; ``magnitude_db`` / ``phase_deg``: (K, W) of the family
+    members (empty without a family); ``envelope``: the shaded min-max areas; ``margins``:
+    :class:`folmi.frequency.FamilyMargins` of the open loop (None for other loops or MIMO).
+    """
+
+    axes: tuple[Axes, Axes]
+    omega: np.ndarray
+    nominal: np.ndarray
+    nominal_lines: list[Line2D]
+    magnitude_db: np.ndarray
+    phase_deg: np.ndarray
+    envelope: list
+    margins: object | None
+    members: int
+    loop: str
+    legend: Legend | None = None
+
+
+def _unwrapped_deg(H: np.ndarray, ref: np.ndarray | None = None) -> np.ndarray:
+    """Phase in degrees.  Without ``ref``: unwrapped along the last axis and shifted by a
+    multiple of 360° to start in (−270°, 90°].  With ``ref`` (the nominal phase): at each
+    frequency the value within 180° of ``ref`` (phase is defined modulo 360°, and members
+    whose gain dips near 0 may wind either way)."""
+    if ref is None:
+        ph = np.degrees(np.unwrap(np.angle(H), axis=-1))
+        return ph - 360.0 * np.round((ph[..., :1] + 90.0) / 360.0)
+    ph = np.degrees(np.angle(H))
+    return ph - 360.0 * np.round((ph - ref) / 360.0)
+
+
+def plot_bode(
+    plant: IntervalPlant,
+    controller=None,
+    members: str | None = "vertices",
+    *,
+    loop: str | None = None,
+    omega: Sequence[float] | None = None,
+    axes: tuple[Axes, Axes] | None = None,
+    channel: tuple[int, int] = (0, 0),
+    seed: int = 0,
+    vertex_limit: int = DEFAULT_VERTEX_LIMIT,
+    margins: bool = True,
+    title: str | None = None,
+    legend: bool = True,
+) -> BodePlot:
+    """Bode plot of a loop of the nominal member with the envelope of a family.
+
+    ``loop`` is ``"open"`` (L = −G K, default with a controller), ``"plant"`` (default
+    without), or any loop of :func:`folmi.frequency_response`; ``members`` is a family
+    (``"vertices"``, ``"samples:N"``) whose min-max envelope of gain and phase is shaded, or
+    None.  For the SISO open loop the nominal gain and phase margins are marked at their
+    crossover frequencies and the worst margins over the family (stable members) are listed.
+    ``channel`` = (output, input) of a MIMO response.  Returns a :class:`BodePlot`.
+    """
+    from .frequency import default_omega, frequency_response_array, stability_margins
+
+    loop = loop or ("open" if controller is not None else "plant")
+    w = default_omega(plant, controller) if omega is None else np.asarray(omega, dtype=float)
+    w, H0, _ = frequency_response_array(plant, controller, w, "nominal", loop)
+    i, j = channel
+    if not (0 <= i < H0.shape[1] and 0 <= j < H0.shape[2]):
+        raise ValueError(f"channel {channel} outside the {H0.shape[1]} x {H0.shape[2]} response")
+    h0 = H0[0, i, j]
+    family = members not in (None, "nominal", "none") and loop != "controller"
+    Hf = np.zeros((0, w.size), dtype=complex)
+    if family:
+        _, HH, _ = frequency_response_array(plant, controller, w, members, loop, seed=seed,
+                                            vertex_limit=vertex_limit)
+        Hf = HH[:, i, j]
+    if axes is None:
+        fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+        ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    else:
+        ax_m, ax_p = axes
+    with np.errstate(divide="ignore"):
+        mag0 = 20 * np.log10(np.abs(h0))
+        magf = 20 * np.log10(np.abs(Hf))
+    ph0 = _unwrapped_deg(h0)
+    phf = _unwrapped_deg(Hf, np.broadcast_to(ph0, Hf.shape)) if family else Hf.real
+    env = []
+    what = {"open": "L = -G K", "plant": "G", "controller": "K", "closed": "(I - G K)^-1 G",
+            "sensitivity": "S = (I + L)^-1", "complementary": "T = L (I + L)^-1"}[loop]
+    if family and len(Hf):
+        label = f"family envelope: {len(Hf)} members ({members})"
+        for ax, vals in ((ax_m, magf), (ax_p, phf)):
+            env.append(ax.fill_between(w, vals.min(axis=0), vals.max(axis=0),
+                                       color=BODE_FAMILY_COLOR, alpha=0.25, lw=0,
+                                       label=label if ax is ax_m else None))
+            ax.plot(w, vals.min(axis=0), color=BODE_FAMILY_COLOR, lw=0.6)
+            ax.plot(w, vals.max(axis=0), color=BODE_FAMILY_COLOR, lw=0.6)
+    (lm,) = ax_m.plot(w, mag0, color=BODE_NOMINAL_COLOR, lw=1.6, label=f"nominal {what}")
+    (lp,) = ax_p.plot(w, ph0, color=BODE_NOMINAL_COLOR, lw=1.6)
+    for ax in (ax_m, ax_p):
+        ax.set_xscale("log")
+        ax.grid(True, which="both", lw=0.4, alpha=0.5)
+    ax_m.set_ylabel("gain (dB)")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel(r"$\omega$ (rad per time unit)")
+    ax_m.set_xlim(w[w > 0][0] if np.any(w > 0) else 1e-3, w[-1])
+    fm = None
+    if loop == "open" and margins and (plant.m == 1 or plant.l == 1):
+        ax_m.axhline(0.0, color="0.3", lw=0.8, ls="--")
+        lo, hi = ax_p.get_ylim()
+        for k in range(int(np.floor((lo + 180) / 360)), int(np.ceil((hi + 180) / 360)) + 1):
+            y = -180.0 + 360.0 * k
+            if lo - 30 <= y <= hi + 30:
+                ax_p.axhline(y, color="0.3", lw=0.8, ls="--")
+        ax_p.set_ylim(lo, hi)
+        fm = stability_margins(plant, controller, members if family else None, omega=w,
+                               seed=seed, vertex_limit=vertex_limit)
+        _annotate_margins(ax_m, ax_p, w, h0, ph0, fm)
+    if title is not None:
+        ax_m.set_title(title)
+    leg = None
+    if legend:
+        leg = ax_p.legend(*_bode_handles(ax_m, ax_p), loc="upper center", fontsize="small",
+                          bbox_to_anchor=(0.5, -0.2), frameon=False, ncol=1)
+    return BodePlot((ax_m, ax_p), w, h0, [lm, lp], magf, phf, env, fm, len(Hf), loop, leg)
+
+
+def _bode_handles(ax_m: Axes, ax_p: Axes):
+    handles, labels = [], []
+    for ax in (ax_m, ax_p):
+        h, lab = ax.get_legend_handles_labels()
+        handles += h
+        labels += lab
+    return handles, labels
+
+
+def _annotate_margins(ax_m: Axes, ax_p: Axes, w, h0, ph0, fm) -> None:
+    """Mark the nominal margins at their crossovers and list the worst ones of the family."""
+    nom = fm.nominal
+    c = BODE_MARGIN_COLOR
+    if np.isfinite(nom.gain_margin):
+        wpc = nom.phase_crossover
+        at = f"$\\omega$ = {wpc:.3g}" if wpc > 0 else \
+            "$\\omega$ = 0 (drawn at the left edge)"
+        wpc = wpc if wpc > 0 else w[w > 0][0]
+        g = -20 * np.log10(nom.gain_margin)  # |L(jω_pc)| in dB
+        ax_m.plot([wpc, wpc], [g, 0.0], color=c, lw=2.0,
+                  label=f"nominal gain margin {nom.gain_margin_db:.2f} dB "
+                        f"({nom.gain_margin:.3g}x) at {at}")
+        ax_m.plot([wpc], [g], "o", color=c, ms=4)
+    if np.isfinite(nom.phase_margin):
+        wgc = nom.gain_crossover
+        p = float(np.interp(np.log(wgc), np.log(w[w > 0]), ph0[w > 0]))
+        ref = p - nom.phase_margin  # the −180° + 360k line the margin is measured from
+        ax_p.plot([wgc, wgc], [ref, p], color=c, lw=2.0, ls="-",
+                  label=f"nominal phase margin {nom.phase_margin:.1f}° at "
+                        f"$\\omega$ = {wgc:.3g}")
+        ax_p.plot([wgc], [p], "o", color=c, ms=4)
+    if len(fm.members) > 1:
+        wg, wp, ws = fm.worst_gain_margin, fm.worst_phase_margin, fm.worst_stability_margin
+        lines = [f"worst over the family ({len(fm.members) - fm.unstable} of "
+                 f"{len(fm.members)} closed loops stable, incl. the nominal):"]
+        if wg is not None:
+            lines += [f"  gain margin {wg.gain_margin_db:.2f} dB ({wg.member})",
+                      f"  phase margin {wp.phase_margin:.1f}° ({wp.member})",
+                      f"  min |1 + L| = {ws.stability_margin:.3f} ({ws.member})"]
+        ax_p.plot([], [], " ", label="\n".join(lines))
+
+
+@dataclass
+class RealizationPlot:
+    """What :func:`plot_realized_response` drew: the ideal loop, each realised loop and its
+    deviation ``deviations[i]`` (N_i + 1,) = max over the plant states of |x_r − x_ideal|,
+    with the ideal loop computed by the same scheme on the same grid."""
+
+    axes: tuple[Axes, Axes]
+    ideal: object
+    responses: list
+    deviations: list[np.ndarray]
+    legend: Legend | None = None
+
+
+def plot_realized_response(
+    plant: IntervalPlant,
+    controller: Controller,
+    realizations: Sequence,
+    labels: Sequence[str] | None = None,
+    *,
+    member: tuple[np.ndarray, np.ndarray] | str = "nominal",
+    t_final: float = 10.0,
+    steps: int = 4000,
+    x0: Sequence[float] | None = None,
+    axes: tuple[Axes, Axes] | None = None,
+    title: str | None = None,
+) -> RealizationPlot:
+    """Plant states of the ideal fractional loop and of loops with realised controllers.
+
+    Top: the states x_i(t) of the ideal loop (exact Mittag-Leffler solution) and of each
+    realised loop (mixed orders, or sampled-data for a discrete realisation, whose grid is
+    its dt).  Bottom: max_i |x_i − x_i,ideal| against t (log scale), the ideal loop
+    simulated with the same scheme on the same grid, so that the curve shows the
+    realisation's effect and not the time-stepping error.
+    """
+    from .simulation import simulate_closed_loop
+
+    labels = list(labels) if labels is not None else [r.method for r in realizations]
+    if len(labels) != len(realizations):
+        raise ValueError(f"{len(labels)} labels for {len(realizations)} realisations")
+    x0 = np.ones(plant.n) if x0 is None else np.asarray(x0, dtype=float)
+    if axes is None:
+        fig = Figure(figsize=(7.5, 7.0), layout="constrained")
+        ax_x, ax_d = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
+    else:
+        ax_x, ax_d = axes
+    ideal = simulate_closed_loop(plant, controller, member, t_final=t_final, steps=steps,
+                                 x0=x0)
+    X = np.atleast_2d(np.asarray(ideal.states))
+    for i in range(plant.n):
+        ax_x.plot(ideal.time, X[i], color="black", lw=2.2,
+                  ls=STATE_STYLES[i % len(STATE_STYLES)],
+                  label="ideal fractional loop (one line style per state)" if i == 0 else None)
+    responses, devs = [], []
+    for k, (real, name) in enumerate(zip(realizations, labels, strict=True)):
+        color = RESPONSE_COLORS[(k + 1) % len(RESPONSE_COLORS)]
+        grid = {"t_final": t_final, "x0": x0}
+        if getattr(real, "discrete", False):
+            grid["steps"] = None
+        else:
+            grid["steps"] = steps
+        res = simulate_closed_loop(plant, real, member, method="trapezoid", **grid)
+        ref = simulate_closed_loop(plant, controller, member, method="trapezoid",
+                                   t_final=t_final, steps=res.time.size - 1, x0=x0)
+        R = np.atleast_2d(np.asarray(res.states))
+        dev = np.max(np.abs(R[:plant.n] - np.atleast_2d(np.asarray(ref.states))[:plant.n]),
+                     axis=0)
+        responses.append(res)
+        devs.append(dev)
+        for i in range(plant.n):
+            ax_x.plot(res.time, R[i], color=color, lw=1.1, ls=(0, (4, 2)),
+                      label=f"{name} ({_states(res.nstates - plant.n)})" if i == 0 else None)
+        ax_d.semilogy(res.time[1:], np.maximum(dev[1:], 1e-17), color=color, lw=1.1,
+                      label=f"{name}: max {dev.max():.2g}")
+    ax_x.axhline(0.0, color="0.6", lw=0.6)
+    ax_x.set_ylabel("plant states $x_i(t)$")
+    ax_d.set_ylabel(r"max$_i$ $|x_i - x_{i,\mathrm{ideal}}|$")
+    ax_d.set_xlabel("time $t$")
+    ax_d.set_xlim(0.0, t_final)
+    for ax in (ax_x, ax_d):
+        ax.grid(True, lw=0.4, alpha=0.5)
+    if title is not None:
+        ax_x.set_title(title)
+    ax_x.legend(fontsize="small", loc="upper right")
+    leg = ax_d.legend(fontsize="small", loc="upper right")
+    return RealizationPlot((ax_x, ax_d), ideal, responses, devs, leg)
+
+
+def _states(k: int) -> str:
+    return f"{k} state" + ("" if k == 1 else "s")

@@ -31,6 +31,16 @@ Methods (``method=``):
 ``auto``
     ``exact`` when the input is zero or constant, otherwise ``trapezoid``.
 
+Mixed orders (``alpha`` = one order per state, non-commensurate): ``exact`` for A
+block-diagonal between states of different orders (each block by its own Mittag-Leffler
+function); ``trapezoid`` applies each state's own product-trapezoid weights, which gives one
+block lower-triangular Toeplitz system (I − Σ_t w_t(ζ) P_t) X(ζ) = R(ζ), solved by Newton's
+iteration for the inverse of the matrix power series with FFT products (O(n^3 N + n^2 N log
+N), no loop over the steps); ``trapezoid-direct`` by forward substitution.
+:func:`simulate_closed_loop` also takes integer-order controllers (states of order 1) and
+discrete ones (sampled-data loop: y sampled, u held; the held input is integrated with the
+exact weights ((i+1)^α − i^α)/Γ(α+1)).
+
 The result is a :class:`SimulationResult`, a :class:`control.TimeResponseData` whose extra
 attributes ``method``, ``ml_route`` (``"eig"``, ``"schur-parlett"`` or ``None``), ``alpha``
 and ``info`` (a dict with the same facts and a few more) say how it was computed.
@@ -78,8 +88,9 @@ class SimulationResult(control.TimeResponseData):
 
     Attributes (besides python-control's ``time``, ``states`` (n, N+1), ``outputs``,
     ``inputs``): ``method`` (``"exact"``, ``"trapezoid"`` or ``"trapezoid-direct"``),
-    ``ml_route`` (``"eig"``, ``"schur-parlett"``, or ``None`` for time stepping), ``alpha``
-    and ``info`` (dict: method, ml_route, alpha, steps, h, eigenvector condition number, ...).
+    ``ml_route`` (``"eig"``, ``"schur-parlett"``, ``"mixed"``, or ``None`` for time
+    stepping), ``alpha`` (a number, or the (n,) orders of a mixed-order system) and ``info``
+    (dict: method, ml_route, alpha, steps, h, eigenvector condition number, mixed_orders, ...).
     """
 
     method: str
@@ -531,7 +542,128 @@ def _trapezoid_direct(A, B, alpha, h, N, x0, dx0, uvals) -> np.ndarray:
     return x
 
 
+# ------------------------------------------------- mixed orders: matrix Toeplitz systems
+#
+# With one order per state (non-commensurate), the product trapezoid rule reads, for the
+# stacked unknowns X(ζ) = Σ_k x_{k+1} ζ^k,  X = R + Σ_t w_t(ζ) P_t X  (each term t a scalar
+# weight series w_t and a constant matrix P_t): a block lower-triangular Toeplitz system
+# with n x n blocks.  Its matrix symbol M(ζ) = I − Σ_t w_t(ζ) P_t is inverted as a power
+# series by Newton's iteration G <- G + G (I − M G), doubling the length with FFT products
+# (O(n^3 N + n^2 N log N) time, O(n^2 N) memory), then X = G R.
+
+
+def _rfft_len(n: int) -> int:
+    return sfft.next_fast_len(max(n, 1), real=True)
+
+
+def _mseries_inverse(terms: list[tuple[np.ndarray, np.ndarray]], n: int, N: int) -> np.ndarray:
+    """G (N, n, n) with M(ζ) G(ζ) = I mod ζ^N, M = I − Σ_t w_t(ζ) P_t (Newton iteration)."""
+    M0 = np.eye(n) - sum(w[0] * P for w, P in terms)
+    if np.linalg.cond(M0) > 1e12:
+        raise ValueError("step too large: the implicit step matrix I − Σ w_0 P is singular; "
+                         "use more steps")
+    G = np.linalg.inv(M0)[None]  # mod ζ^1
+    m = 1
+    while m < N:
+        m2 = min(2 * m, N)
+        L = _rfft_len(m2 + m)
+        Gh = sfft.rfft(G, L, axis=0)  # (F, n, n)
+        MG = Gh.copy()  # FFT of M G = G − Σ_t w_t P_t G
+        for w, P in terms:
+            MG -= sfft.rfft(w[:m2], L)[:, None, None] * (P @ Gh)
+        E = sfft.irfft(MG, L, axis=0)[m:m2]  # M G = I + ζ^m E + O(ζ^m2)
+        corr = sfft.irfft(Gh @ sfft.rfft(E, L, axis=0), L, axis=0)[: m2 - m]
+        G = np.concatenate([G, -corr])  # G <- G − ζ^m G E
+        m = m2
+    return G
+
+
+def _mseries_solve(terms, R: np.ndarray) -> np.ndarray:
+    """X (N, n) with (I − Σ_t w_t(ζ) P_t) X(ζ) = R(ζ) mod ζ^N, by FFT (Newton inverse)."""
+    N, n = R.shape
+    G = _mseries_inverse(terms, n, N)
+    L = _rfft_len(2 * N)
+    X = sfft.irfft(sfft.rfft(G, L, axis=0) @ sfft.rfft(R, L, axis=0)[:, :, None], L,
+                   axis=0)[:N, :, 0]
+    return X
+
+
+def _mseries_direct(terms, R: np.ndarray) -> np.ndarray:
+    """The same Toeplitz system by forward substitution, O(T n^2 N^2): for validation."""
+    N, n = R.shape
+    M0 = np.eye(n) - sum(w[0] * P for w, P in terms)
+    lu = sla.lu_factor(M0)
+    X = np.zeros((N, n))
+    PX = [np.zeros((N, n)) for _ in terms]  # P_t x_{j+1}
+    for k in range(N):
+        rhs = R[k].copy()
+        for (w, _), px in zip(terms, PX, strict=True):
+            if k:
+                rhs += w[k:0:-1] @ px[:k]  # Σ_{j<k} w_{k−j} P x_{j+1}
+        X[k] = sla.lu_solve(lu, rhs)
+        for (_, P), px in zip(terms, PX, strict=True):
+            px[k] = P @ X[k]
+    return X
+
+
+def _conv(w: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Σ_{j<=k} w_{k−j} v_j for k < N: w (N,), v (N, q) -> (N, q), by FFT."""
+    N = v.shape[0]
+    L = _rfft_len(2 * N)
+    return sfft.irfft(sfft.rfft(w, L)[:, None] * sfft.rfft(v, L, axis=0), L, axis=0)[:N]
+
+
+def _groups(alphas: np.ndarray) -> list[tuple[float, np.ndarray]]:
+    """(order, state indices) for each distinct order, in order of first appearance."""
+    out = []
+    for a in dict.fromkeys(alphas.tolist()):
+        out.append((float(a), np.flatnonzero(alphas == a)))
+    return out
+
+
+def _mixed_trapezoid(A, B, alphas, h, N, x0, dx0, uvals, direct: bool) -> np.ndarray:
+    """Product trapezoid rule with one order per state (block Toeplitz): states (N+1, n).
+
+    x_k = x0 + t_k dx0 + D_h [ã_k f_0 + Σ_{j=1}^k a_{k−j} f_j] with f = A x + B u and the
+    diagonal D_h, ã, a of each state's own order (Garrappa's PI2 rule per block).
+    """
+    n = A.shape[0]
+    tn = h * np.arange(1, N + 1)
+    f0 = A @ x0 + (B @ uvals[0] if uvals is not None else 0.0)
+    R = x0[None, :] + tn[:, None] * dx0[None, :]
+    terms = []
+    for alpha, idx in _groups(alphas):
+        a, a_start = trapezoid_weights(alpha, N)
+        ha = h**alpha
+        E = np.zeros((n, n))
+        E[idx, idx] = 1.0
+        terms.append((ha * a[:N], E @ A))
+        R[:, idx] += ha * a_start[1:, None] * f0[idx][None, :]
+        if uvals is not None:
+            R[:, idx] += ha * _conv(a[:N], uvals[1:] @ B[idx].T)
+    X = (_mseries_direct if direct else _mseries_solve)(terms, R)
+    return np.vstack([x0[None], X])
+
+
+def _is_block_diagonal(A: np.ndarray, alphas: np.ndarray) -> bool:
+    """True if A couples no two states of different orders."""
+    return bool(np.all(A[alphas[:, None] != alphas[None, :]] == 0))
+
+
 # ------------------------------------------------------------------------------ front ends
+
+
+def _alphas(alpha, n: int) -> np.ndarray:
+    """Per-state orders (n,) from a number or n numbers, each in (0, 2)."""
+    arr = np.array(alpha, dtype=float) if not isinstance(alpha, str) else None
+    if arr is None or arr.ndim > 1 or (arr.ndim == 1 and arr.size != n):
+        raise ValueError(f"alpha must be a number or {n} numbers (one order per state), "
+                         f"got {alpha!r}")
+    out = np.broadcast_to(arr, (n,)).astype(float)
+    bad = ~np.isfinite(out) | (out <= 0) | (out >= 2)
+    if np.any(bad):
+        raise ValueError(f"alpha must satisfy 0 < alpha < 2, got {out[bad][0]:g}")
+    return out
 
 
 def simulate(
@@ -539,7 +671,7 @@ def simulate(
     B: ArrayLike | None = None,
     C: ArrayLike | None = None,
     *,
-    alpha: float,
+    alpha: float | ArrayLike,
     t_final: float | None = None,
     steps: int | None = None,
     t: ArrayLike | None = None,
@@ -555,13 +687,20 @@ def simulate(
 ) -> SimulationResult:
     """Time response of D^α x = A x + B u, y = C x (Caputo, 0 < α < 2).
 
-    A (n, n), B (n, l) or None (no input), C (m, n) or None (y = x).  Time grid: uniform
-    ``t = linspace(0, t_final, steps + 1)`` (steps defaults to 1000), or an explicit
-    increasing ``t`` (N+1,) (uniform from 0 for the time-stepping methods).  x0 (n,) defaults
-    to 0; dx0 = x'(0) (n,) only for 1 < α < 2 (default 0).  u: None (zero), a constant
-    (number or (l,): a step at t = 0), samples (N+1, l) on the grid, or a callable u(t) -> (l,).
-    method: ``auto`` | ``exact`` | ``trapezoid`` | ``trapezoid-direct``; ml_route: ``auto`` |
-    ``eig`` | ``schur-parlett`` (exact method only).  Units: t in the system's time unit.
+    A (n, n), B (n, l) or None (no input), C (m, n) or None (y = x).  ``alpha`` is one
+    order, or n orders, one per state (mixed, non-commensurate orders: D^{α_i} x_i =
+    (A x + B u)_i).  Time grid: uniform ``t = linspace(0, t_final, steps + 1)`` (steps
+    defaults to 1000), or an explicit increasing ``t`` (N+1,) (uniform from 0 for the
+    time-stepping methods).  x0 (n,) defaults to 0; dx0 = x'(0) (n,) only for the states of
+    order > 1 (default 0).  u: None (zero), a constant (number or (l,): a step at t = 0),
+    samples (N+1, l) on the grid, or a callable u(t) -> (l,).  method: ``auto`` | ``exact``
+    | ``trapezoid`` | ``trapezoid-direct``; ml_route: ``auto`` | ``eig`` | ``schur-parlett``
+    (exact method only).  Units: t in the system's time unit.
+
+    Mixed orders: ``exact`` needs A block-diagonal between states of different orders
+    (each block its own Mittag-Leffler solution); ``trapezoid`` solves the block Toeplitz
+    system by an FFT Newton inversion of the matrix power series (O(n^3 N + n^2 N log N)
+    time, O(n^2 N) memory); ``auto`` takes ``exact`` when it applies.
 
     Returns a :class:`SimulationResult` (a :class:`control.TimeResponseData`): states
     (n, N+1) labelled x1..xn, outputs (m, N+1) y1..ym, inputs (l, N+1) u1..ul.
@@ -575,7 +714,12 @@ def simulate(
     B = np.zeros((n, 0)) if B is None else _matrix(B, "B", rows=n)
     l = B.shape[1]
     C = np.eye(n) if C is None else _matrix(C, "C", cols=n)
-    alpha = _alpha(alpha)
+    if np.ndim(alpha) == 0:
+        alphas = np.full(n, _alpha(alpha))
+    else:
+        alphas = _alphas(alpha, n)
+    mixed = bool(np.any(alphas != alphas[0]))
+    alpha = float(alphas[0])
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if ml_route not in ML_ROUTES:
@@ -586,44 +730,68 @@ def simulate(
         dx0 = np.zeros(n)
     else:
         dx0 = _vector(dx0, "dx0", n)
-        if alpha <= 1 and np.any(dx0 != 0):
+        low = (alphas <= 1) & (dx0 != 0)
+        if np.any(low):
+            i = int(np.flatnonzero(low)[0])
             raise ValueError(
                 f"dx0 = x'(0) is only an initial condition for 1 < alpha < 2 "
-                f"(alpha = {alpha:g}); leave it out"
+                f"(alpha = {alphas[i]:g}" + (f" for state {i + 1}" if mixed else "")
+                + "); leave it out"
             )
     uvals, uconst = _input(u, tt, l)
+    exact_ok = uvals is None or uconst is not None
     if method == "auto":
-        method = "exact" if uvals is None or uconst is not None else "trapezoid"
-    info: dict = {"method": method, "ml_route": None, "alpha": alpha, "points": int(tt.size)}
+        exact_ok = exact_ok and (not mixed or _is_block_diagonal(A, alphas))
+        method = "exact" if exact_ok else "trapezoid"
+    info: dict = {"method": method, "ml_route": None, "alpha": alphas.tolist() if mixed
+                  else alpha, "points": int(tt.size), "mixed_orders": mixed}
     if method == "exact":
         if uvals is not None and uconst is None:
             raise ValueError(
                 "method 'exact' needs u = 0 or a constant (step) input; "
                 "use 'trapezoid' for a time-varying input"
             )
-        route, cond = _route(A, ml_route)
-        info.update(ml_route=route, eigenvector_cond=cond)
-        terms = [(1.0, 0.0, x0)]  # E_α(A t^α) x0
-        if alpha > 1 and np.any(dx0 != 0):
-            terms.append((2.0, 1.0, dx0))  # t E_{α,2}(A t^α) x'(0)
-        if uconst is not None and np.any(uconst != 0):
-            terms.append((alpha + 1.0, alpha, B @ uconst))  # t^α E_{α,α+1}(A t^α) B u0
-        x = _exact(A, alpha, tt, terms, route)
+        if mixed and not _is_block_diagonal(A, alphas):
+            raise ValueError(
+                "method 'exact' with mixed orders needs A block-diagonal between states of "
+                "different orders (no closed form otherwise); use 'trapezoid'"
+            )
+        x = np.zeros((tt.size, n))
+        routes, conds = [], []
+        for a_g, idx in _groups(alphas):
+            Ag = A[np.ix_(idx, idx)]
+            route, cond = _route(Ag, ml_route)
+            routes.append(route)
+            conds.append(cond)
+            terms = [(1.0, 0.0, x0[idx])]  # E_α(A t^α) x0
+            if a_g > 1 and np.any(dx0[idx] != 0):
+                terms.append((2.0, 1.0, dx0[idx]))  # t E_{α,2}(A t^α) x'(0)
+            if uconst is not None and np.any(uconst != 0):
+                terms.append((a_g + 1.0, a_g, B[idx] @ uconst))  # t^α E_{α,α+1}(A t^α) B u0
+            x[:, idx] = _exact(Ag, a_g, tt, terms, route)
+        route = routes[0] if len(set(routes)) == 1 else "mixed"
+        info.update(ml_route=route, eigenvector_cond=max(conds))
+        if mixed:
+            info["ml_routes"] = routes
     else:
         if not uniform:
             raise ValueError(f"method {method!r} needs a uniform time grid starting at 0")
         N = tt.size - 1
         h = tt[-1] / N
         info.update(steps=N, h=h)
-        solver = _trapezoid_fft if method == "trapezoid" else _trapezoid_direct
-        x = solver(A, B, alpha, h, N, x0, dx0, uvals)
+        if mixed:
+            x = _mixed_trapezoid(A, B, alphas, h, N, x0, dx0, uvals,
+                                 direct=method == "trapezoid-direct")
+        else:
+            solver = _trapezoid_fft if method == "trapezoid" else _trapezoid_direct
+            x = solver(A, B, alpha, h, N, x0, dx0, uvals)
     uout = np.zeros((tt.size, l)) if uvals is None else uvals
     return _result(
         tt,
         x,
         x @ C.T,
         uout if l else None,
-        alpha,
+        alphas if mixed else alpha,
         info,
         state_labels or [f"x{i + 1}" for i in range(n)],
         output_labels or [f"y{i + 1}" for i in range(C.shape[0])],
@@ -652,9 +820,38 @@ def _result(t, x, y, u, alpha, info, xl, yl, ul, sysname) -> SimulationResult:
     return res
 
 
+def _controller_parts(controller, plant: IntervalPlant, controller_alpha):
+    """(A_k, B_k, C_k, D_k, order of its states or None if discrete, dt, state label stem)."""
+    if hasattr(controller, "state_map") and hasattr(controller, "system"):  # a Realization
+        if controller.method == "grunwald-letnikov":  # simulated by its recursion (n_c states)
+            c = controller.controller
+            c.check_fits(plant)
+            return (c.A_C, c.B_C, c.C_C, c.D_C, None, float(controller.dt),
+                    ("gl", controller.alpha, np.asarray(controller.coefficients["weights"])))
+        controller = controller.system
+    if isinstance(controller, Controller):
+        controller.check_fits(plant)
+        ac = plant.alpha if controller_alpha is None else _alpha(controller_alpha)
+        return (controller.A_C, controller.B_C, controller.C_C, controller.D_C, ac, 0.0, "xc")
+    if isinstance(controller, control.StateSpace):
+        if controller_alpha is not None:
+            raise ValueError("controller_alpha applies to a fractional Controller only")
+        D = np.asarray(controller.D, dtype=float)
+        if D.shape != (plant.l, plant.m):
+            raise ValueError(f"the controller system has {D.shape[0]} outputs and {D.shape[1]} "
+                             f"inputs; the plant needs {plant.l} and {plant.m}")
+        parts = tuple(np.asarray(M, dtype=float) for M in (controller.A, controller.B,
+                                                            controller.C))
+        discrete = control.isdtime(controller, strict=True)
+        return (*parts, D, None if discrete else 1.0, float(controller.dt or 0.0) if discrete
+                else 0.0, "xr")
+    raise ValueError("controller must be a folmi Controller, a python-control StateSpace or a "
+                     "folmi Realization")
+
+
 def simulate_closed_loop(
     plant: IntervalPlant,
-    controller: Controller,
+    controller: Controller | control.StateSpace | Any,
     member: str | tuple[ArrayLike, ArrayLike] = "nominal",
     *,
     t_final: float | None = None,
@@ -665,18 +862,29 @@ def simulate_closed_loop(
     w: InputLike = None,
     method: str = "auto",
     ml_route: str = "auto",
+    controller_alpha: float | None = None,
 ) -> SimulationResult:
-    """Closed loop of a plant member with the controller (eq. 18-20).
+    """Closed loop of a plant member with the controller (eq. 18-20), u = +K y.
 
+    controller: a :class:`Controller` (fractional, of order ``controller_alpha``, default the
+    plant's α; another order gives a mixed-order loop), a continuous
+    :class:`control.StateSpace` (integer order: its states have order 1, a mixed-order loop
+    with the plant's α), a discrete one (a sampled-data loop: the controller samples y at
+    the grid points and holds u in between, so the grid step must equal its ``dt``), or a
+    :class:`folmi.realization.Realization` (its ``system``).
     member: ``"nominal"`` (A0, B0) or a tuple (A (n, n), B (n, l)).  x0: plant-sized (n,)
-    (controller state starts at 0) or full (n + n_c,); dx0 likewise (1 < α < 2 only).
+    (controller state starts at 0) or full (n + n_c,); dx0 likewise (states of order > 1).
     w: optional disturbance added to the plant input, u = C_C x_c + D_C y + w (same forms
-    as ``u`` in :func:`simulate`).  States are labelled x1..xn, xc1..xc_nc; outputs y1..ym
+    as ``u`` in :func:`simulate`; continuous controllers only).  States are labelled
+    x1..xn, then xc1.. (fractional controller) or xr1.. (realisation states); outputs y1..ym
     are the plant outputs y = C x; inputs u1..ul are the control signal u(t) above.
     Other arguments as in :func:`simulate`.
     """
-    controller.check_fits(plant)
-    n, nc, l = plant.n, controller.order, plant.l
+    Ak, Bk, Ck, Dk, ak, dt, stem = _controller_parts(controller, plant, controller_alpha)
+    gl = None
+    if isinstance(stem, tuple):  # Grünwald-Letnikov recursion: its states are x_c
+        gl, stem = stem, "xc"
+    n, nc, l = plant.n, Ak.shape[0], plant.l
     if isinstance(member, str):
         if member != "nominal":
             raise ValueError(f"member must be 'nominal' or a tuple (A, B), got {member!r}")
@@ -688,17 +896,34 @@ def simulate_closed_loop(
             raise ValueError("member must be 'nominal' or a tuple (A, B)") from None
         Am = _matrix(Am, "member A", rows=n, cols=n)
         Bm = _matrix(Bm, "member B", rows=n, cols=l)
-    Acl = closed_loop(Am, Bm, plant.C, controller)  # eq. (20)
-    Bcl = np.vstack([Bm, np.zeros((nc, l))])
-    Ccl = np.hstack([plant.C, np.zeros((plant.m, nc))])
     x0 = _full_state(x0, "x0", n, nc)
     dx0 = None if dx0 is None else _full_state(dx0, "dx0", n, nc)
-    labels = [f"x{i + 1}" for i in range(n)] + [f"xc{i + 1}" for i in range(nc)]
+    labels = [f"x{i + 1}" for i in range(n)] + [f"{stem}{i + 1}" for i in range(nc)]
+    K = np.hstack([Dk @ plant.C, Ck])  # u = D_k C x + C_k x_k
+    if ak is None:  # discrete controller: sampled-data loop
+        if w is not None:
+            raise ValueError("a disturbance w is not supported with a discrete controller")
+        x, tt, info = _sampled_loop(plant, Am, Bm, (Ak, Bk, Ck, Dk), gl, dt, t_final, steps,
+                                    t, x0, dx0, method)
+        uctl = x @ K.T
+        y = x[:, :n] @ plant.C.T
+        info.update(member="nominal" if isinstance(member, str) else "given",
+                    controller="discrete", controller_dt=dt)
+        return _result(tt, x, y, uctl, plant.alpha, info, labels,
+                       [f"y{i + 1}" for i in range(plant.m)], [f"u{i + 1}" for i in range(l)],
+                       plant.name or "closed loop")
+    if isinstance(controller, Controller):
+        Acl = closed_loop(Am, Bm, plant.C, controller)  # eq. (20)
+    else:  # the same interconnection with an integer-order controller
+        Acl = np.block([[Am + Bm @ Dk @ plant.C, Bm @ Ck], [Bk @ plant.C, Ak]])
+    Bcl = np.vstack([Bm, np.zeros((nc, l))])
+    Ccl = np.hstack([plant.C, np.zeros((plant.m, nc))])
+    alphas = plant.alpha if ak == plant.alpha else [plant.alpha] * n + [ak] * nc
     res = simulate(
         Acl,
         Bcl if w is not None else None,
         Ccl,
-        alpha=plant.alpha,
+        alpha=alphas,
         t_final=t_final,
         steps=steps,
         t=t,
@@ -711,23 +936,105 @@ def simulate_closed_loop(
         sysname=plant.name or "closed loop",
     )
     x = res.states.T  # (N+1, n + nc)
-    K = np.hstack([controller.D_C @ plant.C, controller.C_C])  # u = D_C C x + C_C x_c
     uctl = x @ K.T
     if w is not None:
         uctl = uctl + res.inputs.reshape(l, -1).T
-    info = dict(res.info, member="nominal" if isinstance(member, str) else "given")
+    info = dict(res.info, member="nominal" if isinstance(member, str) else "given",
+                controller="fractional" if isinstance(controller, Controller)
+                else "integer-order")
     return _result(
         res.time,
         x,
         res.outputs.reshape(plant.m, -1).T,
         uctl,
-        plant.alpha,
+        res.alpha,
         info,
         labels,
         [f"y{i + 1}" for i in range(plant.m)],
         [f"u{i + 1}" for i in range(l)],
         res.sysname,
     )
+
+
+def _sampled_loop(plant, A, B, ctrl, gl, dt, t_final, steps, t, x0, dx0, method):
+    """Fractional plant with a discrete controller (sample y_k, hold u_k): states (N+1, n+n_k).
+
+    Plant: x_k = x0 + t_k dx0 + h^α [ã_k A x_0 + Σ_{j=1}^k a_{k−j} A x_j]
+    + h^α Σ_{j<k} b_{k−1−j} B u_j, with the product trapezoid weights a, ã for A x and the
+    exact weights b_i = ((i+1)^α − i^α)/Γ(α+1) of the held input; controller:
+    ξ_{k+1} = A_d ξ_k + B_d y_k, u_k = C_d ξ_k + D_d y_k, or (``gl`` = ("gl", α_c, w)) the
+    Grünwald-Letnikov recursion x_k = h^α_c (A_C x_k + B_C y_k) − Σ_{j=1}^{L} w_j x_{k−j},
+    u_k = C_C x_k + D_C y_k.  One block Toeplitz system.
+    """
+    Ad, Bd, Cd, Dd = ctrl
+    n, nk, C = plant.n, Ad.shape[0], plant.C
+    if method == "exact":
+        raise ValueError("method 'exact' does not apply to a sampled-data loop; use trapezoid")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if t is None and t_final is not None and steps is None:
+        steps = max(int(round(float(t_final) / dt)), 1)
+    tt, uniform = _grid(t_final, steps, t)
+    N = tt.size - 1
+    h = tt[-1] / N
+    if not uniform or abs(h - dt) > 1e-9 * dt:
+        raise ValueError(f"the time step ({h:g}) must equal the controller's sampling time "
+                         f"dt = {dt:g} (give t_final = k dt and steps = k, or steps=None)")
+    if dx0 is not None and (np.any(dx0[n:] != 0) or (plant.alpha <= 1 and np.any(dx0 != 0))):
+        raise ValueError("dx0 applies to plant states of order > 1 only")
+    dx0 = np.zeros(n) if dx0 is None else dx0[:n]
+    alpha = plant.alpha
+    ha = h**alpha
+    a, a_start = trapezoid_weights(alpha, N)
+    kk = np.arange(N + 1, dtype=float)
+    b = ((kk + 1) ** alpha - kk**alpha) / math.gamma(alpha + 1)  # held-input weights
+    Ntot = n + nk
+    Ku = np.hstack([Dd @ C, Cd])  # u_j = Ku X_j
+    Ahat = np.zeros((Ntot, Ntot))
+    Ahat[:n, :n] = A
+    BK = np.zeros((Ntot, Ntot))
+    BK[:n] = B @ Ku
+    Pc = np.zeros((Ntot, Ntot))
+    Pc[n:, :n] = Bd @ C
+    Pc[n:, n:] = Ad
+    wB = np.concatenate([[0.0], b[: N - 1]]) * ha
+    terms = [(ha * a[:N], Ahat), (wB, BK)]
+    X0 = x0
+    R = np.zeros((N, Ntot))
+    tn = h * np.arange(1, N + 1)
+    R[:, :n] = x0[:n] + tn[:, None] * dx0[None, :] + ha * a_start[1:, None] * (A @ x0[:n])
+    R[:, :n] += ha * b[:N, None] * (B @ (Ku @ X0))[None, :]  # the held u_0 on [0, h)
+    if gl is None:  # ξ_{k+1} = [B_d C, A_d] X_k: a one-step shift
+        shift = np.zeros(N)
+        if N > 1:
+            shift[1] = 1.0
+        terms.append((shift, Pc))
+        R[0, n:] = Pc[n:] @ X0
+    else:  # x_c,k = h^α (A_C x_c,k + B_C C x_k) − Σ_{j=1}^{L} w_j x_c,k−j  (GL recursion)
+        _, a_c, wts = gl
+        if np.any(X0[n:] != 0):
+            raise ValueError("a Grünwald-Letnikov controller starts at rest (zero history): "
+                             "give a plant-sized x0")
+        X0 = X0.copy()  # its first sample, as the implementation computes it from y_0
+        X0[n:] = np.linalg.solve(np.eye(nk) - dt**a_c * Ad, dt**a_c * Bd @ (C @ X0[:n]))
+        R[:, :n] += ha * b[:N, None] * (B @ (Ku @ (X0 - x0)))[None, :]
+        impl = np.zeros(N)
+        impl[0] = dt**a_c
+        hist = np.zeros(N)
+        Lm = min(wts.size - 1, N - 1)
+        hist[1:Lm + 1] = -wts[1:Lm + 1]
+        sel = np.zeros((Ntot, Ntot))
+        sel[n:, n:] = np.eye(nk)
+        terms += [(impl, Pc), (hist, sel)]
+        Lr = min(wts.size - 1, N)
+        R[:Lr, n:] = -wts[1:Lr + 1, None] * X0[n:][None, :]  # the term of x_c,0
+    solver = _mseries_direct if method == "trapezoid-direct" else _mseries_solve
+    X = solver(terms, R)
+    x = np.vstack([X0[None], X])
+    info = {"method": "trapezoid-direct" if method == "trapezoid-direct" else "trapezoid",
+            "ml_route": None, "alpha": alpha, "points": int(tt.size), "steps": N, "h": h,
+            "mixed_orders": True}
+    return x, tt, info
 
 
 def _full_state(v, name: str, n: int, nc: int) -> np.ndarray:

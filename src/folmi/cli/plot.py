@@ -1,4 +1,5 @@
-"""``folmi plot eigenvalues|response``: the paper's figures for any plant and controllers."""
+"""``folmi plot eigenvalues|response|bode``: the paper's figures for any plant and controllers,
+and Bode plots of the loop with the family envelope and margins."""
 
 from __future__ import annotations
 
@@ -8,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..defaults import FIGURE_FORMATS
+from ..defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
-from ..plotting import FIGURE_FORMATS
-from ..stability import DEFAULT_VERTEX_LIMIT
 from .common import check_output
 
 
@@ -57,6 +58,27 @@ def register(sub) -> None:
     r.add_argument("--samples", type=int, default=2000,
                    help="random members searched for --member worst (default 2000)")
     r.set_defaults(func=run_response)
+
+    b = what.add_parser("bode", help="Bode plot of the loop: nominal, family envelope, margins")
+    b.add_argument("plant", help="plant file (.toml or .json)")
+    b.add_argument("controller", nargs="?", help="controller file (optional: the plant only)")
+    _add_output_options(b)
+    b.add_argument("--members", default="vertices", metavar="M",
+                   help="family of the envelope: vertices (default), samples:N or none")
+    b.add_argument("--loop", choices=["open", "closed", "plant", "controller", "sensitivity",
+                                      "complementary"],
+                   help="open (L = -G K, default with a controller), closed, plant (default "
+                        "without), controller, sensitivity, complementary")
+    b.add_argument("--omega", metavar="LO,HI",
+                   help="frequency range in rad per time unit (default: two decades beyond "
+                        "the mode frequencies)")
+    b.add_argument("--points", type=int, default=60, help="points per decade (default 60)")
+    b.add_argument("--vertex-limit", type=int, default=4096,
+                   help="largest number of vertices for --members vertices (default 4096)")
+    b.set_defaults(func=run_bode, samples=0)
+
+    from .sweep import register_plot  # folmi plot sweep: the robustness map of folmi sweep
+    register_plot(what)
 
 
 def _check_common(args) -> None:
@@ -149,4 +171,77 @@ def run_response(args) -> int:
     for path, member in zip(args.controllers, res.members, strict=True):
         print(f"  {path}: {member}")
     _save(res.ax, args)
+    return 0
+
+
+def _omega_range(text: str | None, points: int) -> np.ndarray | None:
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError("--omega", "", f"expected LO,HI, got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise InputError("--omega", "", f"needs 0 < LO < HI < inf, got {text!r}")
+    decades = math.log10(hi / lo)
+    return np.logspace(math.log10(lo), math.log10(hi), max(int(decades * points) + 1, 2))
+
+
+def run_bode(args) -> int:
+    from ..plotting import plot_bode
+
+    _check_common(args)
+    if args.points < 2:
+        raise InputError("--points", "", f"must be >= 2, got {args.points}")
+    if args.vertex_limit < 1:
+        raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
+    omega = _omega_range(args.omega, args.points)
+    plant = load_plant(args.plant)
+    ctrl = load_controller(args.controller, plant) if args.controller else None
+    loop = args.loop or ("open" if ctrl is not None else "plant")
+    if loop != "plant" and ctrl is None:
+        raise InputError("--loop", "", f"loop {loop!r} needs a controller file")
+    spec = None if args.members == "none" else args.members
+    if spec is not None:
+        kind, _, arg = spec.partition(":")
+        if not ((kind == "vertices" and not arg) or (kind == "samples" and arg.isdigit()
+                                                      and int(arg) > 0)):
+            raise InputError("--members", "", f"expected vertices, samples:N or none, got "
+                             f"{spec!r}")
+        if kind == "vertices" and plant.vertex_count > args.vertex_limit:
+            raise InputError("--members", "", f"the box has {plant.vertex_count} vertices, more "
+                             f"than --vertex-limit {args.vertex_limit}; use samples:N")
+    if omega is None:
+        from ..frequency import default_omega
+
+        omega = default_omega(plant, ctrl, points_per_decade=args.points)
+    if args.title is None:
+        what = {"open": "open loop L = -G K", "plant": "plant G", "controller": "controller K",
+                "closed": "closed loop (I - G K)^-1 G", "sensitivity": "sensitivity",
+                "complementary": "complementary sensitivity"}[loop]
+        order = f", n_c = {ctrl.order}" if ctrl is not None else ""
+        args.title = f"{plant.name}: {what}{order}, alpha = {plant.alpha:g}"
+    try:
+        res = plot_bode(plant, ctrl, spec, loop=loop, omega=omega, seed=args.seed,
+                        vertex_limit=args.vertex_limit)
+    except ValueError as exc:
+        raise InputError(args.plant, "", str(exc)) from None
+    print(f"  {loop} loop at {omega.size} frequencies, {omega[0]:.3g} to {omega[-1]:.3g} rad "
+          f"per time unit; nominal" + (f" and {res.members} members ({spec})" if res.members
+                                      else ""))
+    fm = res.margins
+    if fm is not None:
+        nom = fm.nominal
+        print(f"  nominal: gain margin {nom.gain_margin_db:.3f} dB ({nom.gain_margin:.4g}x) at "
+              f"w = {nom.phase_crossover:.4g}, phase margin {nom.phase_margin:.2f} deg at "
+              f"w = {nom.gain_crossover:.4g}, min |1 + L| = {nom.stability_margin:.4g}")
+        if len(fm.members) > 1:
+            wg, wp, ws = fm.worst_gain_margin, fm.worst_phase_margin, fm.worst_stability_margin
+            print(f"  worst over {len(fm.members) - 1} members ({fm.unstable} with an unstable "
+                  "closed loop, left out):")
+            if wg is not None:
+                print(f"    gain margin {wg.gain_margin_db:.3f} dB ({wg.member}), phase margin "
+                      f"{wp.phase_margin:.2f} deg ({wp.member}), min |1 + L| "
+                      f"{ws.stability_margin:.4g} ({ws.member})")
+    _save(res.axes[0], args)
     return 0

@@ -14,9 +14,9 @@ import numpy as np
 
 from ..io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
 from ..models import Controller, IntervalPlant
-from ..simulation import METHODS, simulate_closed_loop
 from .common import check_output
 
+METHODS = ("auto", "exact", "trapezoid", "trapezoid-direct")  # folmi.simulation.METHODS
 DEFAULT_STEPS = 1000
 DEFAULT_SAMPLES = 10_000  # random members searched by --member worst
 
@@ -34,9 +34,10 @@ def register(sub) -> None:
     p.add_argument(
         "--steps",
         type=int,
-        default=DEFAULT_STEPS,
+        default=None,
         metavar="N",
-        help=f"time steps on [0, T], N+1 points (default {DEFAULT_STEPS})",
+        help=f"time steps on [0, T], N+1 points (default {DEFAULT_STEPS}; T/dt for a "
+        "grunwald-letnikov --controller-realization)",
     )
     p.add_argument(
         "--x0",
@@ -72,6 +73,13 @@ def register(sub) -> None:
         help=f"random members searched by --member worst (default {DEFAULT_SAMPLES})",
     )
     p.add_argument("--seed", type=int, default=0, help="seed for --member worst (default 0)")
+    p.add_argument(
+        "--controller-realization",
+        metavar="FILE",
+        help="simulate the loop with this realisation of CONTROLLER (JSON of folmi realize: "
+        "integer-order, mixed-order loop; or grunwald-letnikov, sampled-data loop) and print "
+        "its deviation from the ideal fractional loop",
+    )
     p.set_defaults(func=run)
 
 
@@ -144,8 +152,11 @@ def csv_text(res) -> str:
 def run(args: argparse.Namespace) -> int:
     if not math.isfinite(args.t_final) or args.t_final <= 0:
         raise InputError("--t-final", "", f"must be a finite number > 0, got {args.t_final}")
-    if args.steps < 1:
+    if args.steps is not None and args.steps < 1:
         raise InputError("--steps", "", f"must be an integer >= 1, got {args.steps}")
+    if args.controller_realization is not None:
+        return run_realized(args)
+    args.steps = DEFAULT_STEPS if args.steps is None else args.steps
     if args.samples < 0:
         raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
     x0 = parse_vector(args.x0, "--x0")
@@ -169,6 +180,8 @@ def run(args: argparse.Namespace) -> int:
     if x0 is None:
         x0 = np.ones(n)
     A, B, member = resolve_member(plant, ctrl, args.member, args.samples, args.seed)
+    from ..simulation import simulate_closed_loop  # python-control loads on first use
+
     try:
         res = simulate_closed_loop(
             plant,
@@ -237,3 +250,94 @@ def _summary(plant, ctrl, res, member, A, B, args, dx0) -> dict:
             "max_abs_state": np.max(np.abs(x), axis=1),
         },
     }
+
+
+def run_realized(args: argparse.Namespace) -> int:
+    """The loop with an integer-order or discrete realisation, against the ideal loop."""
+    from ..realization import load_realization
+    from ..simulation import simulate_closed_loop
+
+    if args.samples < 0:
+        raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
+    if args.method == "exact":
+        raise InputError("--method", "", "a realised loop has no closed form; use auto, "
+                         "trapezoid or trapezoid-direct")
+    if args.dx0 is not None:
+        raise InputError("--dx0", "", "not supported with --controller-realization")
+    x0 = parse_vector(args.x0, "--x0")
+    check_output(args.csv, "--csv")
+    check_output(args.json, "--json")
+    plant = load_plant(args.plant)
+    ctrl = load_controller(args.controller, plant)
+    real = load_realization(args.controller_realization)
+    src = args.controller_realization
+    same = all(np.array_equal(getattr(real.controller, k), getattr(ctrl, k))
+               for k in ("A_C", "B_C", "C_C", "D_C"))
+    if not same:
+        raise InputError(src, "controller", f"is not the controller of {args.controller}")
+    if real.alpha != plant.alpha:
+        raise InputError(src, "alpha", f"is {real.alpha:g} but the plant has alpha = "
+                         f"{plant.alpha:g}")
+    n = plant.n
+    if x0 is None:
+        x0 = np.ones(n)
+    if x0.size != n:
+        raise InputError("--x0", "", f"needs {n} plant values with --controller-realization "
+                         f"(the realisation starts at rest), got {x0.size}")
+    steps = args.steps
+    if real.discrete:
+        k = args.t_final / real.dt
+        if abs(k - round(k)) > 1e-9 * k:
+            raise InputError("--t-final", "", f"must be a multiple of the realisation's dt = "
+                             f"{real.dt:g}")
+        if steps is not None and steps != round(k):
+            raise InputError("--steps", "", f"must be T/dt = {round(k)} for the sampled-data "
+                             f"loop (dt = {real.dt:g}), got {steps}")
+        steps = int(round(k))
+    steps = DEFAULT_STEPS if steps is None else steps
+    A, B, member = resolve_member(plant, ctrl, args.member, args.samples, args.seed)
+    method = "trapezoid" if args.method == "auto" else args.method
+    try:
+        grid = dict(t_final=args.t_final, steps=steps, x0=x0)
+        res = simulate_closed_loop(plant, real, (A, B), method=method, **grid)
+        ideal = simulate_closed_loop(plant, ctrl, (A, B), method="auto", **grid)
+        scheme = simulate_closed_loop(plant, ctrl, (A, B), method=method, **grid)
+    except ValueError as exc:
+        raise InputError("simulate", "", str(exc)) from None
+    xr = np.asarray(res.states).reshape(res.nstates, -1)
+    xi = np.asarray(ideal.states).reshape(ideal.nstates, -1)
+    xs = np.asarray(scheme.states).reshape(scheme.nstates, -1)
+    ur = np.asarray(res.inputs).reshape(plant.l, -1)
+    ui = np.asarray(ideal.inputs).reshape(plant.l, -1)
+    dev_x = float(np.max(np.abs(xr[:n] - xi[:n])))
+    dev_u = float(np.max(np.abs(ur - ui)))
+    dev_scheme = float(np.max(np.abs(xs[:n] - xi[:n])))
+    dev_same = float(np.max(np.abs(xr[:n] - xs[:n])))
+    text = csv_text(res)
+    summary = _summary(plant, ctrl, res, member, A, B, args, None)
+    summary["simulation"]["steps"] = steps
+    summary["realization"] = {
+        "file": src, "method": real.method, "states": real.states, "dt": real.dt,
+        "memory_steps": real.memory_steps, "band": real.band, "order": real.order,
+        "ideal_method": ideal.method,
+        "max_abs_plant_state_deviation": dev_x, "max_abs_control_deviation": dev_u,
+        "max_abs_plant_state_deviation_same_scheme": dev_same,
+        "scheme_error_on_ideal_loop": dev_scheme,
+    }
+    write_text_atomic(args.csv, text)
+    if args.json:
+        write_json_atomic(args.json, summary)
+    kind = ("sampled-data loop, zero-order hold" if real.discrete else
+            "mixed-order loop: plant alpha = " f"{plant.alpha:g}, controller order 1")
+    print(f"folmi simulate: {src} ({real.method}, {real.states} states) for "
+          f"{args.controller} on {args.plant} ({member})")
+    print(f"  {kind}; t in [0, {args.t_final:g}], {steps} steps, method {res.method}")
+    print(f"  realised loop against the ideal fractional loop ({ideal.method}): "
+          f"max |x - x_ideal| = {dev_x:.3g} (plant states), max |u - u_ideal| = {dev_u:.3g}")
+    print(f"  with the same scheme on both loops: max |x - x_ideal| = {dev_same:.3g}; the "
+          f"scheme's own error on the ideal loop: {dev_scheme:.3g}")
+    print(f"  max |x| = {np.max(np.abs(xr[:n])):.4g}, |x(T)| = {np.linalg.norm(xr[:n, -1]):.4g}")
+    nk = res.nstates - n
+    print(f"  wrote {args.csv} ({len(res.time)} rows: t, {n} plant states, {nk} controller "
+          f"state{'' if nk == 1 else 's'}, {', '.join(res.output_labels)})")
+    return 0
