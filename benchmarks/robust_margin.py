@@ -1,0 +1,167 @@
+"""Robust stability margins: folmi's certified lower / upper bounds against two baselines
+measured in the same run.
+
+- common P: the largest box scaling ρ certified by one common Lyapunov matrix (bisection
+  with folmi's rigorous vertex certificate), which is where `folmi verify` stopped before
+  branch and bound;
+- interval eigenvalue enclosure: the eigenvalue-enclosure test of Chen, Ahn and Podlubny
+  (Signal Processing 86, 2006) as reconstructed here. Every eigenvalue of a member A_cl of
+  the interval closed loop lies in the Bendixson rectangle: its real part between λ_min and
+  λ_max of Sym(A_cl), its imaginary part within ±λ_max of the Hermitian matrix (A_cl − A_clᵀ)/2i.
+  For the interval family, the centre's eigenvalues are widened by the spectral radius of the
+  radius matrix (Weyl). The box is certified when the whole rectangle avoids the unstable sector
+  |arg λ| <= απ/2. Bisection in ρ.
+
+Plants: the paper's two examples with Table 1 / Table 2 controllers, and seeded random
+plants built around a stable nominal loop. Usage: python benchmarks/robust_margin.py
+[--budget SECONDS] [--plants N].
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import folmi
+from folmi import Controller, IntervalMatrix, IntervalPlant
+from folmi.margin import _certify_box, robust_margin
+from folmi.uncertainty import loop_uncertainty, scale_box
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def rectangle_certifies(plant: IntervalPlant, ctrl: Controller, rho: float) -> bool:
+    """The interval-eigenvalue (Bendixson rectangle) test on the box scaled by ρ."""
+    A0, B0 = plant.nominal()
+    Acl0 = folmi.closed_loop(A0, B0, plant.C, ctrl)
+    u = loop_uncertainty(plant, ctrl.order)
+    R = u.R(ctrl.matrix())
+    # |A_cl − A_cl0| <= ρ |M| |R| entrywise (each δ in [−1, 1])
+    D = rho * np.abs(u.M) @ np.abs(R)
+    S0, K0 = (Acl0 + Acl0.T) / 2, (Acl0 - Acl0.T) / 2
+    dS = (D + D.T) / 2
+    r = float(np.max(np.abs(np.linalg.eigvals(dS))))  # spectral radius bounds ‖ΔS‖₂, ‖ΔK‖₂
+    ev = np.linalg.eigvalsh(S0)
+    re_lo, re_hi = ev[0] - r, ev[-1] + r
+    im = float(np.max(np.abs(np.linalg.eigvalsh(1j * K0)))) + r  # (A − Aᵀ)/2i is Hermitian
+    phi = plant.alpha * np.pi / 2
+    # the rectangle [re_lo, re_hi] x [−im, im] must avoid |arg λ| <= φ
+    corners = [complex(x, y) for x in (re_lo, re_hi) for y in (-im, im)]
+    if re_hi >= 0 and phi < np.pi / 2:
+        return False
+    if phi >= np.pi / 2:  # the stable cone around the negative real axis
+        return all(abs(np.angle(z)) > phi for z in corners) and re_hi < 0
+    return re_hi < 0
+
+
+def bisect(test, hi: float = 8.0, steps: int = 30) -> float:
+    lo = 0.0
+    if not test(1e-9):
+        return 0.0
+    while test(hi) and hi < 1e3:
+        lo, hi = hi, hi * 2
+    for _ in range(steps):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if test(mid) else (lo, mid)
+        if lo > 0 and hi / lo - 1 < 1e-3:
+            break
+    return lo
+
+
+def random_case(seed: int) -> tuple[str, IntervalPlant, Controller]:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 4))
+    alpha = float(rng.uniform(0.4, 1.6))
+    B0 = rng.normal(size=(n, 1))
+    C = rng.normal(size=(1, n))
+    k = float(rng.normal()) * 0.5
+    # a stable nominal closed loop M (eigenvalues well inside the sector), A0 = M − B0 k C
+    phi = alpha * np.pi / 2
+    ang = phi + float(rng.uniform(0.2, 0.6)) * (np.pi - phi)
+    pairs = []
+    while len(pairs) < n:
+        mag = float(rng.uniform(0.5, 2.0))
+        if n - len(pairs) >= 2 and rng.random() < 0.6:
+            pairs += [mag * np.exp(1j * ang), mag * np.exp(-1j * ang)]
+        else:
+            pairs.append(-mag)
+    T = rng.normal(size=(n, n))
+    lam = np.array(pairs[:n])
+    Mr = np.zeros((n, n))
+    i = 0
+    while i < n:
+        if abs(lam[i].imag) > 1e-12:
+            a, b = lam[i].real, lam[i].imag
+            Mr[i:i + 2, i:i + 2] = [[a, b], [-b, a]]
+            i += 2
+        else:
+            Mr[i, i] = lam[i].real
+            i += 1
+    M = T @ Mr @ np.linalg.inv(T)
+    A0 = M - B0 * k @ C
+    rA = np.abs(A0) * rng.uniform(0.02, 0.15) * (rng.random((n, n)) < 0.7)
+    rB = np.abs(B0) * rng.uniform(0.02, 0.15)
+    p = IntervalPlant(alpha, IntervalMatrix(A0 - rA, A0 + rA), IntervalMatrix(B0 - rB, B0 + rB),
+                      C, name=f"random-{seed}")
+    return p.name, p, Controller.static([[k]])
+
+
+def cases(count: int):
+    for t in (1, 2):
+        p = folmi.load_plant(ROOT / f"examples/paper-example-{t}.toml")
+        for nc in (0, 1):
+            yield (f"Ex. {t}, Table {t} n_c={nc}", p,
+                   folmi.load_controller(ROOT / f"examples/paper-table-{t}-nc{nc}.toml", p))
+    seed = 100
+    made = 0
+    while made < count:
+        name, p, k = random_case(seed)
+        seed += 1
+        if p.uncertain_entries == 0 or folmi.verify(p, k, samples=0, certificate=False,
+                                                    budget=0).verdict == "violated":
+            continue
+        made += 1
+        yield name, p, k
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--budget", type=float, default=60.0)
+    ap.add_argument("--plants", type=int, default=20)
+    args = ap.parse_args()
+    rows = []
+    print("| case | α | k | lower | upper | gap | s | common P ρ | enclosure ρ | "
+          "lower / common P |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, p, k in cases(args.plants):
+        t0 = time.perf_counter()
+        m = robust_margin(p, k, budget=args.budget)
+        secs = time.perf_counter() - t0
+        cp = bisect(lambda r, p=p, k=k: _certify_box(scale_box(p, r), k, "CLARABEL")[0])
+        rect = bisect(lambda r, p=p, k=k: rectangle_certifies(p, k, r))
+        gap = m.upper / m.lower - 1 if m.lower > 0 else np.inf
+        ratio = m.lower / cp if cp > 0 else np.inf
+        rows.append((name, p.alpha, gap, secs, ratio, m.lower <= m.upper))
+        print(f"| {name} | {p.alpha:.2f} | {p.uncertain_entries} | {m.lower:.4f} | "
+              f"{m.upper:.4f} | {100 * gap:.2f} % | {secs:.1f} | {cp:.4f} | {rect:.4f} | "
+              f"{ratio:.3f} |", flush=True)
+    gaps = [r[2] for r in rows]
+    within = sum(1 for r in rows if r[2] < 0.01 and r[3] <= args.budget + 5)
+    low = [r[4] for r in rows if r[1] < 1 and np.isfinite(r[4])]
+    print()
+    print(f"gap < 1 % within the budget: {within} of {len(rows)}; median gap "
+          f"{100 * statistics.median(gaps):.2f} %")
+    if low:
+        print(f"median lower / common-P ρ on the α < 1 plants: {statistics.median(low):.3f} "
+              f"({len(low)} plants)")
+    print(f"lower <= upper on every plant: {all(r[5] for r in rows)}")
+    print(f"budget {args.budget:g} s per plant", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
