@@ -60,6 +60,7 @@ import scipy.special as sps
 from numpy.typing import ArrayLike
 from pymittagleffler import mittag_leffler
 
+from . import validate
 from .models import Controller, IntervalPlant, closed_loop
 
 __all__ = [
@@ -103,41 +104,15 @@ class SimulationResult(control.TimeResponseData):
 
 
 def _matrix(value, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real matrix of numbers") from None
-    if arr.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
-    if rows is not None and arr.shape[0] != rows:
-        raise ValueError(f"{name} must have {rows} rows, got shape {arr.shape}")
-    if cols is not None and arr.shape[1] != cols:
-        raise ValueError(f"{name} must have {cols} columns, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
-    return arr
+    return validate.matrix(value, name, rows, cols, allow_empty=True)
 
 
 def _vector(value, name: str, n: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a vector of numbers") from None
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} has a non-finite entry (NaN or Inf)")
-    return arr
+    return validate.vector(value, name, n)
 
 
 def _alpha(alpha) -> float:
-    try:
-        a = float(alpha)
-    except (TypeError, ValueError):
-        raise ValueError(f"alpha must be a number, got {alpha!r}") from None
-    if not math.isfinite(a) or not 0 < a < 2:
-        raise ValueError(f"alpha must satisfy 0 < alpha < 2, got {alpha}")
-    return a
+    return validate.alpha(alpha)
 
 
 def _grid(t_final, steps, t) -> tuple[np.ndarray, bool]:
