@@ -134,9 +134,28 @@ def rigor_cost(pf: str, cf: str) -> tuple[float, float, float, float, bool]:
     return t_verify, t_plain, t_rig, t_exact, rig.holds and v.verdict == "certified"
 
 
+def large_case() -> None:
+    """`folmi verify` on 2^20 vertices (whole process): wall time and peak memory."""
+    import resource
+
+    pf, cf = "benchmarks/data/bench-plant-2e20.toml", "benchmarks/data/bench-controller-2e20.toml"
+    for extra in ([], ["--vertex-limit", str(2**24)]):
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "folmi", "verify", pf, cf, *extra],
+                              cwd=ROOT, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        verdict = next((ln.split(":")[1].strip() for ln in proc.stdout.splitlines()
+                        if ln.strip().startswith("verdict:")), "?")
+        print(f"`folmi verify {pf} {cf} {' '.join(extra)}`: 2^20 vertices, {wall:.1f} s, "
+              f"peak RSS so far {rss:.0f} MB, exit {proc.returncode}, verdict {verdict}")
+
+
 def main() -> None:
     if "--rigor-only" in sys.argv:
         return rigor_table()
+    if "--large-only" in sys.argv:
+        return large_case()
     # warm-up (imports, CVXPY/Clarabel first-call costs) on a tiny problem, not timed
     plant, As = vertex_stack(*CASES[0][1:])
     vertex_certificate(As[:4], plant.alpha, SOLVER)
@@ -164,6 +183,7 @@ def main() -> None:
               f"{fe:.3e} / {fp:.3e} |")
 
     rigor_table()
+    large_case()
     _, pf, cf = CASES[-1]
     cmd = [sys.executable, "-m", "folmi", "verify", pf, cf]
     t0 = time.perf_counter()

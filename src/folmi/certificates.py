@@ -97,46 +97,123 @@ def lyapunov_test(A, alpha: float, solver: str = SOLVER) -> Certificate:
                        time.perf_counter() - t0)
 
 
+class VertexSource:
+    """The closed loops (A_cl + σI) at the vertices of a box, produced in chunks on demand,
+    so that 2^k vertices never need to be in memory at once.  Vertex i has the sign of
+    uncertain entry j in bit j of i (as :meth:`IntervalPlant.vertices`)."""
+
+    def __init__(self, plant, controller, decay: float = 0.0, chunk: int = 2**14):
+        self.plant, self.controller, self.decay, self.chunk = plant, controller, decay, chunk
+        self.k = plant.uncertain_entries
+        self.count = 2**self.k
+
+    def members(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        idx = np.asarray(idx, dtype=np.int64)
+        signs = 2.0 * ((idx[:, None] >> np.arange(self.k)[None, :]) & 1) - 1.0
+        return self.plant.members_from_signs(signs)
+
+    def get(self, idx: np.ndarray) -> np.ndarray:
+        from .models import closed_loop_batch
+
+        Av, Bv = self.members(idx)
+        Acl = closed_loop_batch(Av, Bv, self.plant.C, self.controller)
+        return Acl + self.decay * np.eye(Acl.shape[-1]) if self.decay else Acl
+
+    def chunks(self):
+        for start in range(0, self.count, self.chunk):
+            yield np.arange(start, min(start + self.chunk, self.count))
+
+
+class _ArraySource:
+    def __init__(self, As: np.ndarray):
+        self.As, self.count = As, len(As)
+
+    def get(self, idx):
+        return self.As[np.asarray(idx)]
+
+    def chunks(self):
+        for start in range(0, self.count, 2**14):
+            yield np.arange(start, min(start + 2**14, self.count))
+
+
+def _recheck_source(src, X, alpha: float):
+    """:func:`folmi.lmi.recheck` over a source, chunk by chunk (bounded memory)."""
+    from .lmi.check import Recheck, max_eigs
+
+    if X is None or not np.all(np.isfinite(X)):
+        return Recheck(np.inf, -np.inf, np.full(src.count, np.inf), (0.0, 0.0))
+    per = np.empty(src.count)
+    scale_A = 0.0
+    for idx in src.chunks():
+        As = src.get(idx)
+        per[idx] = max_eigs(lmi_matrices(As, X, alpha))
+        scale_A = max(scale_A, float(np.abs(As).sum(axis=(-2, -1)).max()))
+    tl = CERT_TOL * max(scale_A * float(np.abs(q_matrix(X, alpha)).sum()), 1e-300)
+    tp = CERT_TOL * max(float(np.abs(X).sum()), 1e-300)
+    return Recheck(float(per.max()), min_eig(positivity_matrix(X)), per, (tl, tp))
+
+
 def vertex_certificate(
-    As: np.ndarray,
+    As,
     alpha: float,
     solver: str = SOLVER,
     initial: int = CUT_INITIAL,
     add: int = CUT_ADD,
     max_iter: int = CUT_MAX_ITER,
+    order: np.ndarray | None = None,
 ) -> Certificate:
-    """One common X for every matrix of the stack As (K, N, N), by cutting planes.
+    """One common X for every matrix of the stack As (K, N, N) (or a :class:`VertexSource`),
+    by cutting planes.
 
     Solves on a few vertices, re-checks all of them with numpy and adds the most
     violated, until every vertex satisfies the inequality or the LMI on the active set
     has no strictly feasible point.  The returned max_eig is over all K vertices.
+    ``order``: vertex indices worst first (default: by Matignon margin).
     """
     from .stability import matignon_margins
 
     t0 = time.perf_counter()
     solver = check_solver(solver)
-    As = np.asarray(As, dtype=float)
-    order = np.argsort(matignon_margins(As, alpha))
-    active = list(order[:initial])
-    X, status, r = None, "not run", recheck(As, None, alpha)
+    src = As if hasattr(As, "chunks") else _ArraySource(np.asarray(As, dtype=float))
+    if order is None:
+        order = np.argsort(matignon_margins(src.get(np.arange(src.count)), alpha)) \
+            if src.count <= 2**16 else np.arange(min(src.count, initial))
+    active = [int(i) for i in order[:initial]]
+    X, status, r = None, "not run", _recheck_source(src, None, alpha)
     it = 0
     while it < max_iter:
         it += 1
-        X, status = _common_lyapunov(As[active], alpha, solver)
-        r = recheck(As, X, alpha)
+        X, status = _common_lyapunov(src.get(np.array(active)), alpha, solver)
+        r = _recheck_source(src, X, alpha)
         tl, tp = r.tol
         if r.holds:
             break
         sub_mx = r.per[active].max() if X is not None else np.inf
         if not sub_mx < -tl or not r.min_eig_P > tp:
             break  # no strictly feasible X even on the active subset
-        worst = [i for i in np.argsort(r.per)[::-1] if r.per[i] >= -tl and i not in active]
+        act = set(active)
+        cand = np.argsort(r.per)[::-1][:add + len(active)]
+        worst = [int(i) for i in cand if r.per[i] >= -tl and int(i) not in act]
         if not worst:
             break
         active.extend(worst[:add])
     note = "" if r.holds else "no common Lyapunov matrix found on the vertices"
     return Certificate("vertex-lmi", r.holds, r.max_eig, r.min_eig_P, X, solver, status, it,
                        len(active), time.perf_counter() - t0, note)
+
+
+def rigorous_source_check(src: VertexSource, X: np.ndarray, alpha: float) -> RigorousCheck:
+    """:func:`rigorous_vertex_check` over every vertex of a source, chunk by chunk."""
+    failed, bound, checked = 0, 0.0, 0
+    for idx in src.chunks():
+        Av, Bv = src.members(idx)
+        r = rigorous_vertex_check(Av, Bv, src.plant.C, src.controller, X, alpha,
+                                  decay=src.decay)
+        if not r.holds and r.note.startswith("X"):
+            return r
+        failed, bound, checked = failed + r.failed, max(bound, r.bound), checked + r.checked
+    return RigorousCheck(failed == 0, bound, failed, checked,
+                         "" if failed == 0 else f"{failed} vertices not proved")
 
 
 def direct_vertex_certificate(As: np.ndarray, alpha: float, kappa: float = 1e4,

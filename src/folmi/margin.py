@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import validate
-from .defaults import SOLVER, VERTEX_LIMIT
+from .defaults import SEARCH_VERTEX_LIMIT, SOLVER
 from .models import Controller, IntervalMatrix, IntervalPlant, augmented, closed_loop_batch
 from .stability import Verdict, matignon_margins, open_loop
 from .uncertainty import scale_box
@@ -421,7 +421,7 @@ def robust_margin(
     budget: float = 60.0,
     seed: int = 0,
     solver: str = SOLVER,
-    vertex_limit: int = VERTEX_LIMIT,
+    vertex_limit: int = SEARCH_VERTEX_LIMIT,
     progress: Callable[[str], None] | None = None,
 ) -> RobustMargin:
     """Certified lower and upper bounds on the box scaling ρ the loop tolerates.

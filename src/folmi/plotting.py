@@ -23,7 +23,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon
 
 from .defaults import FIGURE_FORMATS as _FORMATS
-from .defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
+from .defaults import SEARCH_VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from .models import Controller, IntervalPlant, closed_loop_batch, iter_chunks
 
 __all__ = [

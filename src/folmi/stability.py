@@ -112,6 +112,7 @@ def open_loop(plant: IntervalPlant) -> Controller:
     return Controller.static(np.zeros((plant.l, plant.m)))
 
 
+STREAM = 2**16  # above this many vertices, verify streams them in chunks (bounded memory)
 MAX_ENTRY = 1e150  # |entries| of the closed loop beyond this overflow the LMI products
 CONFIRM = 20  # members re-checked exactly when their float margin says unstable
 NEAR = 1e-6  # a float margin below this is re-checked exactly too (rounding can hide a sign)
@@ -144,11 +145,12 @@ def _solvers(solver: str) -> list[str]:
 
 
 def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
-             budget: float = 0.0, decay: float = 0.0) -> Certificate:
+             budget: float = 0.0, decay: float = 0.0, source=None,
+             order=None) -> Certificate:
     """The first certificate (per solver, then the fallbacks) that survives the rigorous
     re-check; else, with a ``budget`` (seconds) and enumerable vertices, a partition of the
     box with one certificate per sub-box (branch and bound); else the last attempt."""
-    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay)
+    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay, source, order)
     if cert.holds or Acl_vertices is None or budget <= 0 or plant.is_certain:
         return cert
     from .margin import certify_partition
@@ -168,14 +170,21 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
 
 
 def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
-                    decay: float = 0.0) -> Certificate:
+                    decay: float = 0.0, source=None, order=None) -> Certificate:
     """One common certificate, from the first solver whose point survives the rigorous check."""
-    from .certificates import rigorous_norm_bound_check, rigorous_vertex_check
+    from .certificates import (
+        rigorous_norm_bound_check,
+        rigorous_source_check,
+        rigorous_vertex_check,
+    )
 
     last, tried = None, []
     for name in _solvers(solver):
         tried.append(name)
-        if Acl_vertices is not None:
+        if source is not None:  # vertices streamed in chunks
+            cert = vertex_certificate(source, plant.alpha, name, order=order)
+            rig = rigorous_source_check(source, cert.P, plant.alpha) if cert.holds else None
+        elif Acl_vertices is not None:
             cert = vertex_certificate(Acl_vertices, plant.alpha, name)
             rig = rigorous_vertex_check(Av, Bv, plant.C, controller, cert.P, plant.alpha,
                                         decay=decay) if cert.holds else None
@@ -287,7 +296,24 @@ def verify(
     candidates = []  # (margin, kind, A, B): members worth an exact check, worst first
     Acl_vertices = Av = Bv = None
     worst_v = None
-    if enumerate_vertices:
+    source, worst_order = None, None
+    if enumerate_vertices and 2**k > STREAM:  # bounded memory: vertices in chunks
+        from .certificates import VertexSource
+
+        source = VertexSource(plant, controller, decay)
+        best_v: list = []
+        for idx in source.chunks():
+            Av_c, Bv_c = source.members(idx)
+            Acl_c = closed_loop_batch(Av_c, Bv_c, C, controller)
+            modes(Acl_c)
+            mv = matignon_margins(Acl_c + shift, alpha)
+            for i in np.argsort(mv)[:CONFIRM]:
+                best_v.append((float(mv[i]), f"vertex {int(idx[i])}", Av_c[i], Bv_c[i]))
+            best_v = sorted(best_v, key=lambda c: c[0])[:CONFIRM]
+        worst_v = best_v[0][0]
+        candidates.extend(best_v)
+        worst_order = np.array([int(c[1].split()[1]) for c in best_v])
+    elif enumerate_vertices:
         Av, Bv = plant.vertices()
         Acl_vertices = _members_closed_loop(Av, Bv, C, controller)
         modes(Acl_vertices)
@@ -321,7 +347,8 @@ def verify(
     bad, undecided = _confirm(plant, controller, suspects, decay) if suspects else (None, None)
     cert = None
     if bad is None and certificate:
-        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget, decay)
+        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget, decay,
+                        source, worst_order)
         if not cert.holds:  # rounding may hide an unstable member: check the worst exactly
             rest = [c for c in candidates if c[0] >= NEAR]
             bad, und2 = _confirm(plant, controller, rest, decay) if rest else (None, None)
@@ -371,7 +398,7 @@ def verify(
         alpha=alpha,
         nominal_margin=nominal,
         worst_vertex_margin=worst_v,
-        vertices_checked=len(Acl_vertices) if Acl_vertices is not None else 0,
+        vertices_checked=2**k if enumerate_vertices else 0,
         vertex_count=2**k,
         worst_sample_margin=worst_s,
         samples_checked=samples if not plant.is_certain else 0,

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE
+from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE, SEARCH_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
 from .common import (
     add_verify_options,
@@ -46,7 +46,8 @@ def run(args) -> int:
     say = None if args.quiet else (lambda m: print(f"folmi {m}", file=sys.stderr, flush=True))
     try:
         m = robust_margin(plant, ctrl, tolerance=args.tolerance, budget=args.budget,
-                          seed=args.seed, solver=args.solver, vertex_limit=args.vertex_limit,
+                          seed=args.seed, solver=args.solver,
+                          vertex_limit=min(args.vertex_limit, SEARCH_VERTEX_LIMIT),
                           progress=say)
     except ValueError as exc:
         raise InputError("--vertex-limit", "", str(exc)) from None

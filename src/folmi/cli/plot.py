@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..defaults import FIGURE_FORMATS
-from ..defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
+from ..defaults import SEARCH_VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
 from .common import check_output
 

@@ -51,7 +51,7 @@ def design_auto(plant: IntervalPlant, order: int, opts: DesignOptions | None = N
     tried: list[tuple[DesignResult, Verification | None, Verification | None]] = []
     for name in methods:
         ta = time.perf_counter()
-        if name == "vertex" and plant.vertex_count > opts.vertex_limit:
+        if name == "vertex" and plant.vertex_count > opts.method_vertex_limit:
             attempts.append(Attempt(name, "skipped", note=f"2^{plant.uncertain_entries} "
                                     "vertices > vertex_limit"))
             continue

@@ -124,6 +124,11 @@ class DesignOptions:
         return replace(self, **changes)
 
     @property
+    def method_vertex_limit(self) -> int:
+        """Vertices a method holds in memory at most (larger boxes: norm-bound modes)."""
+        return min(self.vertex_limit, defaults.SEARCH_VERTEX_LIMIT)
+
+    @property
     def lmi_margin(self) -> float:
         return defaults.LMI_MARGIN if self.margin is None else float(self.margin)
 

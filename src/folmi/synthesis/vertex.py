@@ -61,7 +61,7 @@ def design_vertex(plant: IntervalPlant, order: int, opts: DesignOptions | None =
     t0 = time.perf_counter()
     order = validate_order(order)
     solver = check_solver(opts.solver)
-    check_vertex_count(plant, opts.vertex_limit, "vertex")
+    check_vertex_count(plant, opts.method_vertex_limit, "vertex")
     margin, objective = opts.lmi_margin, opts.lmi_objective or "trace+gain"
     dp = shifted_plant(plant, opts.stability_margin)
     alpha = dp.alpha

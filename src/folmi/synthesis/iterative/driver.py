@@ -54,7 +54,7 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     order = validate_order(order)
     solver = check_solver(opts.solver)
     gain_bound, seed = opts.gain_bound, opts.seed or 0
-    vertex_limit, restarts, step, reg, stall = (opts.vertex_limit, opts.restarts, opts.step,
+    vertex_limit, restarts, step, reg, stall = (opts.method_vertex_limit, opts.restarts, opts.step,
                                                 opts.reg, opts.stall)
     time_limit = opts.time_limit or ITERATIVE_TIME_LIMIT
     dp = shifted_plant(plant, opts.stability_margin)
@@ -68,7 +68,7 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     warnings_: list[str] = []
     if opts.one_shot:
         sub = DesignOptions(solver=solver, stability_margin=opts.stability_margin,
-                            vertex_limit=vertex_limit)
+                            vertex_limit=opts.vertex_limit)
         for name in opts.one_shot:
             try:
                 r = get_method(name)(plant, order, sub)
