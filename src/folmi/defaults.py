@@ -12,7 +12,8 @@ FALLBACK_SOLVERS = ("CLARABEL", "SCS")  # tried in this order when a solve fails
 # verification
 SAMPLES = 10_000  # random interior members checked by verify
 SEED = 0  # seed of the random members
-VERTEX_LIMIT = 2**16  # vertices enumerated (eigenvalues and vertex-LMI) up to 65,536
+VERTEX_LIMIT = 2**20  # verify: vertices enumerated (streamed in chunks) up to 1,048,576
+SEARCH_VERTEX_LIMIT = 2**16  # design, margin, figures: vertices held in memory, at most
 CERT_TOL = 1e-9  # relative: max eig < −CERT_TOL·scale, min eig X > CERT_TOL·‖X‖
 CHUNK = 16_384  # members per chunk in batched eigenvalue / closed-loop computations
 EIG_CHUNK = 8_192  # matrices per chunk in batched eigvalsh

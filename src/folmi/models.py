@@ -241,28 +241,105 @@ class IntervalPlant(_ArrayValue):
 
     # --- python-control interop: thin wrappers of folmi.interop (issue 13) ---------------
     @classmethod
-    def from_statespace(cls, sys, alpha: float, *, rel=None, abs=None, lower=None,
-                        upper=None, name: str = "") -> IntervalPlant:
-        """An interval plant around a continuous ``control.StateSpace`` (D = 0); see
-        :func:`folmi.interop.plant_from_statespace`."""
+    def from_statespace(cls, sys: control.StateSpace, alpha: float, *,  # noqa: F821
+                        rel: float | dict | None = None, abs: float | dict | None = None,
+                        lower: dict | None = None, upper: dict | None = None,
+                        name: str = "") -> IntervalPlant:
+        """An interval plant around a continuous ``control.StateSpace`` with D = 0.
+
+        Parameters
+        ----------
+        sys : control.StateSpace
+            The nominal model (A, B, C); α is not part of it.
+        alpha : float
+            The fractional order, 0 < α < 2.
+        rel, abs, lower, upper : optional
+            The uncertainty: relative or absolute radii, or explicit bounds (at most one
+            kind), as in :func:`folmi.interop.plant_from_arrays`.
+        name : str, optional
+            The plant's name.
+
+        Returns
+        -------
+        IntervalPlant
+            The plant; see :func:`folmi.interop.plant_from_statespace`.
+
+        Raises
+        ------
+        TypeError, ValueError
+            As :func:`folmi.interop.plant_from_statespace` (a non-zero D is a ValueError).
+
+        Examples
+        --------
+        >>> import control
+        >>> G = control.ss([[-1.0]], [[2.0]], [[1.0]], 0)
+        >>> IntervalPlant.from_statespace(G, 0.5, rel=0.5).A.lower.tolist()
+        [[-1.5]]
+        """
         from .interop import plant_from_statespace
 
         return plant_from_statespace(sys, alpha, rel=rel, abs=abs, lower=lower, upper=upper,
                                      name=name)
 
     @classmethod
-    def from_arrays(cls, alpha: float, A, B, C, *, rel=None, abs=None, lower=None,
-                    upper=None, name: str = "") -> IntervalPlant:
-        """An interval plant around the nominal arrays A, B, C; see
-        :func:`folmi.interop.plant_from_arrays`."""
+    def from_arrays(cls, alpha: float, A, B, C, *, rel: float | dict | None = None,
+                    abs: float | dict | None = None, lower: dict | None = None,
+                    upper: dict | None = None, name: str = "") -> IntervalPlant:
+        """An interval plant around the nominal arrays A (n × n), B (n × l), C (m × n).
+
+        Parameters
+        ----------
+        alpha : float
+            The fractional order, 0 < α < 2.
+        A, B, C : array_like
+            The nominal matrices; C is certain.
+        rel, abs, lower, upper : optional
+            The uncertainty (at most one kind), as in
+            :func:`folmi.interop.plant_from_arrays`.
+        name : str, optional
+            The plant's name.
+
+        Returns
+        -------
+        IntervalPlant
+            The plant; see :func:`folmi.interop.plant_from_arrays`.
+
+        Raises
+        ------
+        TypeError, ValueError
+            As :func:`folmi.interop.plant_from_arrays`.
+
+        Examples
+        --------
+        >>> p = IntervalPlant.from_arrays(1.0, [[-2.0]], [[1.0]], [[1.0]], abs={"A": 0.5})
+        >>> p.A.lower.tolist(), p.A.upper.tolist(), p.B.is_certain
+        ([[-2.5]], [[-1.5]], True)
+        """
         from .interop import plant_from_arrays
 
         return plant_from_arrays(alpha, A, B, C, rel=rel, abs=abs, lower=lower, upper=upper,
                                  name=name)
 
-    def nominal_statespace(self):
-        """``control.ss(A0, B0, C, 0)``, the nominal plant (α stays in ``self.alpha``); see
-        :func:`folmi.interop.nominal_statespace`."""
+    def nominal_statespace(self) -> control.StateSpace:  # noqa: F821
+        """``control.ss(A0, B0, C, 0)``: the nominal (midpoint) plant; α stays in ``alpha``.
+
+        Returns
+        -------
+        control.StateSpace
+            Continuous-time, inputs u1..ul, outputs y1..ym; see
+            :func:`folmi.interop.nominal_statespace`.
+
+        Raises
+        ------
+        ImportError
+            python-control is not installed (it is a dependency of folmi).
+
+        Examples
+        --------
+        >>> p = IntervalPlant.from_arrays(1.0, [[-2.0]], [[1.0]], [[1.0]], abs=0.5)
+        >>> p.nominal_statespace().A.tolist()
+        [[-2.0]]
+        """
         from .interop import nominal_statespace
 
         return nominal_statespace(self)
