@@ -67,6 +67,7 @@ __all__ = [
     "Verification",
     "closed_loop",
     "closed_loop_batch",
+    "json_schema",
     "robust_margin",
     "decompose",
     "design",
