@@ -1,14 +1,21 @@
 """Plant and controller files (TOML or JSON), JSON results, atomic writes.
 
 Every problem with an input file raises :class:`InputError`, whose message is one line:
-``FILE: KEY: problem``.
+``FILE: KEY: problem``.  Readers take regular files only, of at most 16 MB, and refuse
+nesting beyond 256 levels, integers beyond 4300 digits, entries beyond 1e150 and repeated
+JSON keys (folmi.defaults).  Writers replace regular files atomically and write character
+devices and FIFOs in place; :func:`output_problem` says, before anything is computed,
+why a path could not be written.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
+import sys
 import tempfile
 import tomllib
 from pathlib import Path
@@ -17,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from . import validate
+from .defaults import MAX_ENTRY, MAX_FILE_BYTES, MAX_NESTING
 from .errors import InputError
 from .models import Controller, IntervalMatrix, IntervalPlant
 
@@ -28,7 +36,10 @@ __all__ = [
     "plant_from_dict",
     "controller_from_dict",
     "write_text_atomic",
+    "write_bytes_atomic",
     "write_json_atomic",
+    "output_problem",
+    "read_limited",
     "to_jsonable",
     "dump_controller_toml",
     "dump_plant_toml",
@@ -39,29 +50,129 @@ INTERVAL_KEYS = {"lower", "upper"}
 CONTROLLER_KEYS = {"order", "A_C", "B_C", "C_C", "D_C", "name", "description"}
 
 
-def read_mapping(path: str | os.PathLike) -> dict:
-    """The top-level table of a .toml or .json file, or InputError (one line)."""
-    p = Path(path)
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+          (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISSOCK, "a socket"))
+
+
+def _kind(mode: int) -> str:
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")
+
+
+def read_limited(path: str | os.PathLike, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, or InputError (one line).
+
+    FIFOs, devices (also behind a symlink, e.g. to /dev/zero), sockets and folders are
+    refused before they are opened, so reading never blocks or runs without end.
+    """
+    src = str(path)
     try:
-        raw = p.read_bytes()
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(src, "", f"is {_kind(st.st_mode)}, not a regular file")
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        try:
+            st = os.fstat(fd)  # the file opened, not the one stat-ed before (a swap in between)
+            if not stat.S_ISREG(st.st_mode):
+                raise InputError(src, "", f"is {_kind(st.st_mode)}, not a regular file")
+            if st.st_size > limit:
+                raise InputError(src, "", f"file too large ({st.st_size:,} bytes; at most "
+                                 f"{limit // 2**20} MB)")
+            chunks, size = [], 0
+            while size <= limit:  # st_size may lie (a growing file): read at most limit + 1
+                chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                size += len(chunk)
+        finally:
+            os.close(fd)
     except OSError as exc:
-        raise InputError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
-    suffix = p.suffix.lower()
+        raise InputError(src, "", f"cannot read file ({exc.strerror or exc})") from None
+    except (TypeError, ValueError) as exc:  # a path with a NUL byte, or not a path at all
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(src, "", f"not a usable file name ({exc})") from None
+    if size > limit:
+        raise InputError(src, "", f"file too large (more than {limit // 2**20} MB)")
+    return b"".join(chunks)
+
+
+class _DuplicateKey(ValueError):
+    def __init__(self, key: str):
+        super().__init__(key)
+        self.key = key
+
+
+def _json_object(pairs: list[tuple[str, Any]]) -> dict:
+    """object_pairs_hook: a JSON object, refusing a repeated key (TOML refuses them too)."""
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+def _depth_problem(data: Any, limit: int = MAX_NESTING) -> str | None:
+    """The key path of the first value nested deeper than ``limit``, or None (iterative)."""
+    stack = [(data, 1, "")]
+    while stack:
+        value, depth, where = stack.pop()
+        if not isinstance(value, dict | list):
+            continue
+        if depth > limit:
+            return (where if len(where) <= 60 else where[:56] + "...") or "(top level)"
+        items = value.items() if isinstance(value, dict) else enumerate(value)
+        for k, v in items:
+            if isinstance(v, dict | list):
+                stack.append((v, depth + 1, f"{where}.{k}" if isinstance(k, str) and where
+                              else f"{where}[{k}]" if not isinstance(k, str) else str(k)))
+    return None
+
+
+def read_mapping(path: str | os.PathLike) -> dict:
+    """The top-level table of a .toml or .json file, or InputError (one line).
+
+    Only regular files of at most 16 MB are read (:func:`read_limited`); nesting deeper
+    than 256 levels, integers with more than 4300 digits and (JSON) repeated keys are
+    refused.
+    """
+    if not isinstance(path, str | os.PathLike):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    src = str(path)
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".json", ".toml"):
+        raise InputError(src, "", "unknown file type (use .toml or .json)")
+    raw = read_limited(path)
     try:
+        text = raw.decode("utf-8")
         if suffix == ".json":
-            data = json.loads(raw.decode("utf-8"))
-        elif suffix == ".toml":
-            data = tomllib.loads(raw.decode("utf-8"))
+            data = json.loads(text, object_pairs_hook=_json_object)
         else:
-            raise InputError(str(path), "", "unknown file type (use .toml or .json)")
+            data = tomllib.loads(text)
     except UnicodeDecodeError:
-        raise InputError(str(path), "", "file is not UTF-8 text") from None
+        raise InputError(src, "", "file is not UTF-8 text") from None
+    except _DuplicateKey as exc:
+        raise InputError(src, exc.key, "duplicate key (each key may appear once)") from None
     except json.JSONDecodeError as exc:
-        raise InputError(str(path), "", f"malformed JSON: {exc.msg} at line {exc.lineno}") from None
+        raise InputError(src, "", f"malformed JSON: {exc.msg} at line {exc.lineno}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), "", f"malformed TOML: {exc}") from None
+        raise InputError(src, "", f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise InputError(src, "", f"nested too deeply (at most {MAX_NESTING} levels of "
+                         "tables and arrays)") from None
+    except ValueError as exc:  # the parsers' int(): more than sys.get_int_max_str_digits()
+        if "digits" not in str(exc):
+            raise InputError(src, "", f"malformed file: {exc}") from None
+        raise InputError(src, "", f"a number with more than {sys.get_int_max_str_digits()} "
+                         "digits") from None
     if not isinstance(data, dict):
-        raise InputError(str(path), "", "expected a table/object at the top level")
+        raise InputError(src, "", "expected a table/object at the top level")
+    where = _depth_problem(data)
+    if where is not None:
+        raise InputError(src, where, f"nested too deeply (at most {MAX_NESTING} levels of "
+                         "tables and arrays)")
     return data
 
 
@@ -74,6 +185,8 @@ def _finite(x: int | float) -> bool:
 
 
 def _short(x: Any) -> str:
+    if isinstance(x, int) and not isinstance(x, bool) and x.bit_length() > 64:
+        return f"(an integer of about {int(x.bit_length() * 0.30103)} digits)"
     text = repr(x)
     return text if len(text) <= 24 else text[:20] + "..."
 
@@ -96,14 +209,17 @@ def _matrix(value: Any, src: str, key: str, allow_empty: bool = False) -> np.nda
     for r in value:
         for x in r:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise InputError(src, key, f"non-numeric entry {x!r}")
+                raise InputError(src, key, f"non-numeric entry {_short(x)}")
             if not _finite(x):
                 raise InputError(src, key, f"non-finite entry {_short(x)} (NaN, Inf or too large)")
+            if abs(x) > MAX_ENTRY:
+                raise InputError(src, key, f"entry {float(x):.3g} too large (|entry| <= "
+                                 f"{MAX_ENTRY:.0e}: larger values overflow double precision)")
     return np.array(value, dtype=float).reshape(len(value), widths.pop())
 
 
 def _unknown(data: dict, allowed: set, src: str, prefix: str = "") -> None:
-    extra = sorted(set(data) - allowed)
+    extra = sorted(str(k) for k in set(data) - allowed)
     if extra:
         allowed_list = ", ".join(sorted(allowed))
         raise InputError(src, prefix + extra[0], f"unknown key (allowed: {allowed_list})")
@@ -117,6 +233,8 @@ def _interval(value: Any, src: str, key: str) -> IntervalMatrix:
                 raise InputError(src, f"{key}.{sub}", "missing key")
         lo = _matrix(value["lower"], src, f"{key}.lower")
         hi = _matrix(value["upper"], src, f"{key}.upper")
+        if lo.shape == hi.shape:  # upper -0.0 over lower 0.0 is the same number, but numpy's
+            hi = np.where((hi == 0) & (lo == 0), lo, hi)  # uniform() says "high - low < 0"
         if lo.shape != hi.shape:
             raise InputError(src, key, f"lower is {lo.shape[0]}x{lo.shape[1]} but upper is "
                              f"{hi.shape[0]}x{hi.shape[1]}")
@@ -129,8 +247,31 @@ def _interval(value: Any, src: str, key: str) -> IntervalMatrix:
     return IntervalMatrix.certain(_matrix(value, src, key))
 
 
+def _mapping(data: Any, src: Any, what: str) -> str:
+    """TypeError unless ``data`` is a dict (a file's table) and ``src`` a string."""
+    if not isinstance(data, dict):
+        raise TypeError(f"data must be a dict (the {what} file's table), got "
+                        f"{type(data).__name__}")
+    if not isinstance(src, str):
+        raise TypeError(f"src must be a string (the file name), got {type(src).__name__}")
+    return src
+
+
+def _string(data: dict, key: str, src: str) -> str:
+    value = data.get(key, "")
+    if not isinstance(value, str):
+        raise InputError(src, key, f"expected a string, got {_type_name(value)}")
+    return value
+
+
+def _type_name(value: Any) -> str:
+    return {dict: "a table", list: "an array", bool: "a boolean", int: "an integer",
+            float: "a number"}.get(type(value), type(value).__name__)
+
+
 def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
-    """Build and validate an IntervalPlant from the plant-file structure (interface.md)."""
+    """Build and validate an IntervalPlant from the plant-file structure."""
+    src = _mapping(data, src, "plant")
     _unknown(data, PLANT_KEYS, src)
     for key in ("alpha", "A", "B", "C"):
         if key not in data:
@@ -139,9 +280,8 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
         alpha = validate.alpha(data["alpha"])
     except (TypeError, ValueError) as exc:
         raise InputError(src, "alpha", str(exc).removeprefix("alpha ")) from None
-    name = data.get("name", "")
-    if not isinstance(name, str):
-        raise InputError(src, "name", "expected a string")
+    name = _string(data, "name", src)
+    _string(data, "description", src)
     A = _interval(data["A"], src, "A")
     B = _interval(data["B"], src, "B")
     C = _matrix(data["C"], src, "C")
@@ -162,9 +302,14 @@ def controller_from_dict(
     data: dict, src: str = "<controller>", plant: IntervalPlant | None = None
 ) -> Controller:
     """Build and validate a Controller; if ``plant`` is given, check that its sizes fit."""
+    src = _mapping(data, src, "controller")
+    if plant is not None and not isinstance(plant, IntervalPlant):
+        raise TypeError(f"plant must be an IntervalPlant or None, got {type(plant).__name__}")
     if "controller" in data and isinstance(data["controller"], dict):  # a design JSON result
         data = data["controller"]
     _unknown(data, CONTROLLER_KEYS, src)
+    for key in ("name", "description"):
+        _string(data, key, src)
     if "D_C" not in data:
         raise InputError(src, "D_C", "missing key")
     D = _matrix(data["D_C"], src, "D_C")
@@ -172,7 +317,7 @@ def controller_from_dict(
     if order is None:
         order = len(_matrix(data["A_C"], src, "A_C", allow_empty=True)) if "A_C" in data else 0
     if isinstance(order, bool) or not isinstance(order, int) or order < 0:
-        raise InputError(src, "order", f"must be an integer >= 0, got {order!r}")
+        raise InputError(src, "order", f"must be an integer >= 0, got {_short(order)}")
     l, m = D.shape
     if order == 0:
         for key in ("A_C", "B_C", "C_C"):
@@ -206,19 +351,135 @@ def load_controller(path: str | os.PathLike, plant: IntervalPlant | None = None)
     return controller_from_dict(read_mapping(path), str(path), plant)
 
 
+_FS_IOC_GETFLAGS = 0x80086601  # Linux: the inode flags of chattr / lsattr
+_FS_IMMUTABLE_FL, _FS_APPEND_FL = 0x10, 0x20
+
+
+def _inode_flags(path: str | os.PathLike) -> int:
+    """chattr flags of a regular file (0 where unknown: not Linux, no support)."""
+    try:
+        import fcntl
+
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        try:
+            buf = fcntl.ioctl(fd, _FS_IOC_GETFLAGS, b"\0" * 8)
+        finally:
+            os.close(fd)
+        return int.from_bytes(buf[:4], sys.byteorder)  # the kernel reads and writes an int
+    except (ImportError, OSError):
+        return 0
+
+
+def output_problem(path: str | os.PathLike) -> str | None:
+    """Why ``path`` cannot be written by :func:`write_text_atomic`, or None if it can.
+
+    Checked without writing anything: the target is not a folder, a block device or a
+    socket; a FIFO or character device (written in place) is writable; a regular file (or
+    the new file) lives in an existing folder that can take a new file (writable, not on a
+    read-only file system, some space free) and is itself neither read-only nor immutable
+    nor append-only (replacing it would fail).  Symbolic links are followed.
+    """
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if not text:
+        return "empty file name"
+    if "\0" in text:
+        return "file name contains a NUL character"
+    try:
+        st = os.stat(text)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:  # ELOOP, ENOTDIR, ENAMETOOLONG, EACCES ...
+        return exc.strerror or str(exc)
+    if st is not None:
+        mode = st.st_mode
+        if stat.S_ISDIR(mode):
+            return "is a folder"
+        if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):
+            return None if os.access(text, os.W_OK) else f"{_kind(mode)} that is not writable"
+        if not stat.S_ISREG(mode):
+            return f"is {_kind(mode)}: only regular files, FIFOs and character devices are " \
+                   "written"
+        if not os.access(text, os.W_OK):
+            return "file is not writable (read-only permissions, file system or immutable)"
+        flags = _inode_flags(text)
+        if flags & (_FS_IMMUTABLE_FL | _FS_APPEND_FL):
+            return f"file is {'immutable' if flags & _FS_IMMUTABLE_FL else 'append-only'} " \
+                   "(chattr): it cannot be replaced"
+    target = Path(os.path.realpath(text))
+    parent = target.parent
+    if not parent.is_dir():
+        return f"folder {str(Path(text).parent)!r} does not exist"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"folder {str(parent)!r} is not writable (permissions or read-only file system)"
+    try:
+        vfs = os.statvfs(parent)
+        if vfs.f_bavail * vfs.f_frsize < 64 * 1024 and (os.geteuid() != 0
+                                                        or vfs.f_bfree * vfs.f_frsize < 64 * 1024):
+            return f"no space left on the device of {str(parent)!r}"
+    except (AttributeError, OSError):
+        pass
+    return None
+
+
+def _write_in_place(path: str, data: bytes, mode: int) -> None:
+    """Write to a character device or FIFO without replacing it; a FIFO needs a reader."""
+    flags = os.O_WRONLY | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO and stat.S_ISFIFO(mode):
+            raise OSError(errno.ENXIO, "FIFO (named pipe) has no reader", path) from None
+        raise
+    try:
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)  # writes may wait for the reader, the open did not
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+    finally:
+        os.close(fd)
+
+
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write text to path atomically (temporary file in the same folder, then rename)."""
-    p = Path(path)
-    directory = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=directory)
+    """Write text (UTF-8) to ``path`` with :func:`write_bytes_atomic`."""
+    write_bytes_atomic(path, text.encode("utf-8", "surrogateescape"))
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path``: a regular file atomically (a temporary file in the same
+    folder, then rename), through a symbolic link to its target; a character device
+    (``/dev/null``, a terminal) or FIFO in place, never replaced.  Anything else (a
+    folder, a block device, a socket) is refused with OSError, and so is every write
+    error, with nothing left behind."""
+    name = os.fsdecode(os.fspath(path))
+    try:
+        st = os.stat(name)
+    except FileNotFoundError:
+        st = None
+    if st is not None and (stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
+        _write_in_place(name, data, st.st_mode)
+        return
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        code = errno.EISDIR if stat.S_ISDIR(st.st_mode) else errno.EINVAL
+        raise OSError(code, f"is {_kind(st.st_mode)}, not a regular file", name)
+    p = Path(os.path.realpath(name))  # a symbolic link: replace its target, keep the link
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a plain open() would honour the umask
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), 0o666 & ~umask)  # mkstemp makes 0600; open() honours umask
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        try:  # the target may have changed since the check: never rename over a non-file
+            now = os.lstat(p)
+        except FileNotFoundError:
+            now = None
+        if now is not None and not stat.S_ISREG(now.st_mode):
+            raise OSError(errno.EEXIST, f"is {_kind(now.st_mode)}, not a regular file", str(p))
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

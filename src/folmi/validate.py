@@ -11,19 +11,28 @@ import numbers
 
 import numpy as np
 
-__all__ = ["matrix", "vector", "alpha", "real", "integer"]
+__all__ = ["matrix", "vector", "alpha", "real", "integer", "text"]
+
+
+def _show(value) -> str:
+    """A short repr for messages; integers too long to print (4300 digits) by their size."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool) and \
+            abs(int(value)).bit_length() > 100:
+        return f"an integer of about {int(abs(int(value)).bit_length() * 0.30103)} digits"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:36] + "..."
 
 
 def _float(value, name: str) -> float:
     try:
         return float(value)
     except OverflowError:
-        raise ValueError(f"{name} is too large ({str(value)[:12]}...)") from None
+        raise ValueError(f"{name} is too large ({_show(value)})") from None
 
 
 def _numeric_array(value, name: str) -> np.ndarray:
     if isinstance(value, str | bytes | bool):
-        raise TypeError(f"{name} must be numeric, got {type(value).__name__} {value!r}")
+        raise TypeError(f"{name} must be numeric, got {type(value).__name__} {_show(value)}")
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):
@@ -68,10 +77,10 @@ def real(value, name: str, low: float | None = None, high: float | None = None,
          low_open: bool = False, high_open: bool = False) -> float:
     """A finite real number in [low, high] (open ends on request), as float."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {_show(value)}")
     x = _float(value, name)
     if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, got {_show(value)}")
     if low is not None and (x <= low if low_open else x < low):
         raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {x:g}")
     if high is not None and (x >= high if high_open else x > high):
@@ -82,18 +91,27 @@ def real(value, name: str, low: float | None = None, high: float | None = None,
 def alpha(value, name: str = "alpha") -> float:
     """The fractional order: a real number with 0 < α < 2."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {_show(value)}")
     a = _float(value, name)
     if not math.isfinite(a) or not 0 < a < 2:
-        raise ValueError(f"{name} must satisfy 0 < alpha < 2, got {value!r}")
+        raise ValueError(f"{name} must satisfy 0 < alpha < 2, got {_show(value)}")
     return a
 
 
-def integer(value, name: str, low: int | None = None) -> int:
-    """An integer (not a bool) >= low."""
+def integer(value, name: str, low: int | None = None, high: int | None = None) -> int:
+    """An integer (not a bool) in [low, high]."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {_show(value)}")
     v = int(value)
     if low is not None and v < low:
-        raise ValueError(f"{name} must be >= {low}, got {v}")
+        raise ValueError(f"{name} must be >= {low}, got {_show(v)}")
+    if high is not None and v > high:
+        raise ValueError(f"{name} must be <= {high:,}, got {_show(v)}")
     return v
+
+
+def text(value, name: str) -> str:
+    """A string (``name``, ``description``): TypeError for anything else."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a string, got {type(value).__name__}")
+    return value

@@ -1,21 +1,46 @@
-"""The ``folmi`` command line: argument parsing and printing only."""
+"""The ``folmi`` command line: argument parsing and printing only.
+
+Every failure is one line on stderr, never a traceback: bad input, a bad option or an
+output that cannot be written exit 2 (checked before computing where possible); an
+interrupt (Ctrl-C) exits 130; a bug exits 70 (``FOLMI_DEBUG=1`` shows its traceback).
+Importing this module is cheap: the subcommands (numpy, the solvers) load inside
+:func:`main`, where an interrupt is caught.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 
-from ..io import InputError
+from ..errors import InputError, printable
 
 # one module per subcommand, each with register(subparsers) and run(args) -> exit code
-COMMANDS = ["analyze", "design", "plot", "reproduce", "simulate", "verify"]
+COMMANDS = ["analyze", "check_certificate", "design", "margin", "plot", "realize", "reproduce",
+            "simulate", "sweep", "verify"]
+
+
+class OptionValueError(argparse.ArgumentTypeError):
+    """Raised by a ``type=`` function for a well-formed value out of range: :func:`main`
+    returns 2 with one line (as for any bad value), where a malformed command line is
+    argparse's SystemExit(2)."""
+
+
+class _BadOptionValue(Exception):
+    def __init__(self, prog: str, option: str, problem: str):
+        super().__init__(f"{prog}: {printable(option)}: {printable(problem)}")
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line on stderr, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        exc = sys.exc_info()[1]  # argparse's ArgumentError, raised while the type= one was
+        if isinstance(exc, argparse.ArgumentError) and \
+                isinstance(exc.__context__, OptionValueError):
+            raise _BadOptionValue(self.prog, exc.argument_name or "", str(exc.__context__))
+        self.exit(2, f"{self.prog}: error: {printable(message)}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,17 +57,64 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _say(command: str, message: str) -> None:
+    print(f"folmi{command}: {printable(message)}", file=sys.stderr, flush=True)
+
+
+def _raise_interrupts():
+    """SIGINT raises KeyboardInterrupt (main thread; an ignored SIGINT stays ignored);
+    returns the handler to restore, or None."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.getsignal(signal.SIGINT)
+    if previous in (signal.SIG_IGN, None):
+        return None
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run one command; returns its exit code (argparse raises SystemExit for --help,
+    --version and usage errors, exit 2 with one line)."""
+    previous = _raise_interrupts()
+    command = ""
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f" {args.command}"
         return int(args.func(args))
     except InputError as exc:
-        print(f"folmi {args.command}: {exc}", file=sys.stderr)
+        _say(command, str(exc))
+        return 2
+    except _BadOptionValue as exc:
+        print(exc, file=sys.stderr, flush=True)
         return 2
     except BrokenPipeError:  # e.g. `folmi verify ... | head`: quiet, as a SIGPIPE would be
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:  # a file problem that the checks before computing did not foresee
+        where = f"{exc.filename}: " if exc.filename else ""
+        _say(command, f"{where}{exc.strerror or exc}")
+        return 2
     except KeyboardInterrupt:
-        print(f"folmi {args.command}: interrupted", file=sys.stderr)
+        if previous is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: no traceback
+        _say(command, "interrupted")
         return 130
+    except MemoryError:
+        _say(command, "out of memory: the problem asked for is too large (fewer samples, "
+             "vertices, steps or pixels)")
+        return 2
+    except SystemExit:
+        raise
+    except BaseException as exc:  # a bug, or a solver's panic (not an Exception): one line
+        if os.environ.get("FOLMI_DEBUG"):
+            raise
+        text = str(exc)
+        text = text if len(text) <= 300 else text[:300] + "..."
+        _say(command, f"internal error: {type(exc).__name__}: {text} (please report it; "
+             "FOLMI_DEBUG=1 shows the traceback)")
+        return 70
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)

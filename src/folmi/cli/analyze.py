@@ -6,10 +6,13 @@ from ..io import load_plant
 from ..stability import verify
 from .common import (
     add_verify_options,
+    check_outputs,
+    check_verify_budget,
     check_verify_options,
     describe_plant,
     print_verification,
     result_json,
+    show,
     verdict_exit_code,
     write_json,
 )
@@ -24,10 +27,12 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_verify_options(args)
+    check_outputs([(args.json, "--json")], inputs=[args.plant])
     plant = load_plant(args.plant)
+    check_verify_budget(plant, [0], args.samples, args.vertex_limit)
     v = verify(plant, None, samples=args.samples, seed=args.seed,
                vertex_limit=args.vertex_limit, solver=args.solver)
-    print(f"folmi analyze: {args.plant} (open loop)")
+    print(f"folmi analyze: {show(args.plant)} (open loop)")
     print("  " + describe_plant(plant))
     print_verification(v)
     write_json(args.json, result_json(plant, verification=v.to_dict()))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..io import load_controller, load_plant, read_mapping
-from .common import describe_plant, fmt
+from .common import check_verify_budget, describe_plant, fmt, show
 
 
 def register(sub) -> None:
@@ -22,12 +22,17 @@ def run(args) -> int:
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     cert = certfile.parse(read_mapping(args.certificate), args.certificate)
+    if cert["kind"] == "vertex-lmi":  # the rigorous check enumerates every vertex
+        check_verify_budget(plant, [ctrl.order], 0, certfile.CHECK_VERTEX_LIMIT)
     r = certfile.check(plant, ctrl, cert)
-    print(f"folmi check-certificate: {args.certificate} for {args.controller} on {args.plant}")
+    print(f"folmi check-certificate: {show(args.certificate)} for {show(args.controller)} on "
+          f"{show(args.plant)}")
     print("  " + describe_plant(plant))
-    if cert["alpha"] is not None and cert["alpha"] != plant.alpha:
-        print(f"  note: the file was made for alpha = {cert['alpha']}, checked at "
-              f"alpha = {plant.alpha:g}")
+    a = cert["alpha"]
+    if a is not None and a != plant.alpha:
+        made = f"{a:g}" if isinstance(a, float) else show(repr(a)[:40])
+        print(f"  note: the file was made for alpha = {made}, checked at alpha = "
+              f"{plant.alpha:g}")
     what = f"{r.checked} vertices" if cert["kind"] == "vertex-lmi" else "the whole box"
     if r.checked:
         print(f"  {cert['kind']} on {what}: rigorous check (ball arithmetic, Rump's Cholesky "
@@ -35,5 +40,5 @@ def run(args) -> int:
     if r.holds:
         print("  certificate: HOLDS")
         return 0
-    print(f"  certificate: DOES NOT HOLD ({r.note})")
+    print(f"  certificate: DOES NOT HOLD ({show(r.note)})")
     return 1

@@ -1,22 +1,40 @@
-"""Options and printing shared by the subcommands."""
+"""Options, checks and printing shared by the subcommands.
+
+Every numeric option is parsed by one of the ``type=`` functions here (argparse names the
+option in its one-line error); every output path is checked before computing
+(:func:`check_outputs`); every text that comes from a file or the command line is printed
+through :func:`show`; resource use is estimated up front (:func:`check_verify_budget`).
+"""
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import math
+import os
+import stat
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
+from .. import defaults, validate
 from ..defaults import SAMPLES as DEFAULT_SAMPLES
 from ..defaults import SOLVER
 from ..defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
-from ..io import InputError, write_json_atomic
+from ..errors import printable
+from ..io import InputError, output_problem, write_json_atomic, write_text_atomic
 from ..lmi import check_solver
 from ..models import IntervalPlant
+from . import OptionValueError
 
 # exit codes of analyze / verify / design (the library knows nothing of them)
 EXIT_CODES = {"certified": 0, "violated": 1, "inconclusive": 3}
 EXIT_USAGE, EXIT_NO_CONTROLLER = 2, 4
+
+
+def show(text: object) -> str:
+    """Text from a file or the command line (plant names, paths) made safe to print:
+    control characters escaped, so that it cannot fake a line or move the cursor."""
+    return printable(text)
 
 
 def verdict_exit_code(verdict) -> int:
@@ -31,24 +49,110 @@ def design_exit_code(result) -> int:
     return verdict_exit_code(result.verification.verdict)
 
 
+# ------------------------------------------------------------------ argparse type functions
+
+_NAME = "value"  # the validators name the argument; argparse prefixes the option itself
+
+
+def _type_error(exc: Exception) -> argparse.ArgumentTypeError:
+    return OptionValueError(str(exc).removeprefix(_NAME + " "))
+
+
+def int_option(low: int | None = 0, high: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type=``: an integer in [low, high] (``1e6`` and ``10_000`` accepted)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            try:
+                x = float(text)
+            except ValueError:
+                x = math.nan
+            if not (math.isfinite(x) and x.is_integer()):
+                raise argparse.ArgumentTypeError(
+                    f"expected an integer, got {printable(text[:40])!r}") from None
+            value = int(x)
+        try:
+            return validate.integer(value, _NAME, low, high)
+        except (TypeError, ValueError) as exc:
+            raise _type_error(exc) from None
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def float_option(low: float | None = None, high: float | None = None, low_open: bool = False,
+                 high_open: bool = False) -> Callable[[str], float]:
+    """An argparse ``type=``: a finite real number in [low, high] (open ends on request)."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a number, got {printable(text[:40])!r}") from None
+        try:
+            return validate.real(x, _NAME, low, high, low_open, high_open)
+        except (TypeError, ValueError) as exc:
+            raise _type_error(exc) from None
+
+    parse.__name__ = "number"
+    return parse
+
+
+nonneg_int = int_option(0)
+positive_int = int_option(1)
+finite_float = float_option()
+positive_float = float_option(0.0, low_open=True)
+nonneg_float = float_option(0.0)
+samples_int = int_option(0, defaults.MAX_SAMPLES)
+seed_int = int_option(0, defaults.MAX_SEED)
+vertex_limit_int = int_option(1, defaults.MAX_VERTEX_LIMIT)
+steps_int = int_option(1, defaults.MAX_STEPS)
+dpi_float = float_option(0.0, defaults.MAX_DPI, low_open=True)
+figure_samples_int = int_option(0, defaults.MAX_FIGURE_SAMPLES)
+
+
+def float_list(text: str, option: str, n: int | Sequence[int] | None = None,
+               bound: float = defaults.MAX_ENTRY) -> np.ndarray:
+    """'1,-1,0.5' -> array([1., -1., 0.5]): finite numbers with |x| <= bound, and n of them
+    (or one of the counts n) when given; InputError naming ``option`` otherwise."""
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise InputError(option, "", f"expected comma-separated numbers, got {text!r}") from None
+    if not np.all(np.isfinite(values)) or np.any(np.abs(values) > bound):
+        raise InputError(option, "", f"values must be finite with |x| <= {bound:.0e}, got "
+                         f"{text!r}")
+    counts = [n] if isinstance(n, int) else list(n or [])
+    if counts and values.size not in counts:
+        want = " or ".join(str(c) for c in counts)
+        raise InputError(option, "", f"expected {want} values, got {values.size}")
+    return values
+
+
 def add_verify_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="OUT", help="write the machine-readable result to OUT")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random members (default 0)")
-    p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
-                   help=f"random interior members checked (default {DEFAULT_SAMPLES})")
-    p.add_argument("--vertex-limit", type=int, default=DEFAULT_VERTEX_LIMIT,
-                   help=f"enumerate vertices up to this many (default {DEFAULT_VERTEX_LIMIT})")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of the random members (default 0)")
+    p.add_argument("--samples", type=samples_int, default=DEFAULT_SAMPLES,
+                   help=f"random interior members checked (default {DEFAULT_SAMPLES}, at most "
+                        f"{defaults.MAX_SAMPLES:,})")
+    p.add_argument("--vertex-limit", type=vertex_limit_int, default=DEFAULT_VERTEX_LIMIT,
+                   help=f"enumerate vertices up to this many (default {DEFAULT_VERTEX_LIMIT}, "
+                        "at most 2^24)")
     p.add_argument("--solver", default=SOLVER, help=f"CVXPY solver (default {SOLVER})")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 
 
 def check_verify_options(args: argparse.Namespace) -> None:
-    if args.samples < 0:
-        raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
-    if args.seed < 0:
-        raise InputError("--seed", "", f"must be >= 0, got {args.seed}")
-    if args.vertex_limit < 1:
-        raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
+    """The options of :func:`add_verify_options` that argparse cannot check, and --json."""
+    for name, low in (("samples", 0), ("seed", 0), ("vertex_limit", 1)):  # set in code
+        value = getattr(args, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise InputError(f"--{name.replace('_', '-')}", "", f"must be an integer >= {low}, "
+                             f"got {value!r}")
     try:
         args.solver = check_solver(args.solver)
     except ValueError as exc:
@@ -56,15 +160,144 @@ def check_verify_options(args: argparse.Namespace) -> None:
     check_output(args.json, "--json")
 
 
+# ---------------------------------------------------------------------------- output files
+
+
 def check_output(path: str | None, option: str) -> None:
-    """Fail early (exit 2, nothing written) if an output file cannot be created."""
+    """Fail early (exit 2, nothing written) if ``path`` cannot be written (see
+    :func:`folmi.io.output_problem`: a folder, a missing or read-only folder, an immutable
+    file, a block device, a full disk ...)."""
     if path is None:
         return
-    parent = Path(path).parent
-    if not parent.is_dir():
-        raise InputError(option, "", f"folder {str(parent)!r} does not exist")
-    if Path(path).is_dir():
-        raise InputError(option, "", f"{path!r} is a folder")
+    problem = output_problem(path)
+    if problem is not None:
+        raise InputError(option, "", f"{path}: {problem}")
+
+
+def _same(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_outputs(outputs: Iterable[tuple[str | None, str]], inputs: Iterable[str] = ()) -> None:
+    """:func:`check_output` on each (path, option), and no output twice or over an input."""
+    outputs = [(p, o) for p, o in outputs if p is not None]
+    inputs = [p for p in inputs if p is not None]
+    for i, (path, option) in enumerate(outputs):
+        check_output(path, option)
+        for other, other_option in outputs[:i]:
+            if _same(path, other) and not _is_device(path):
+                raise InputError(option, "", f"{path}: is also the file of {other_option}")
+        for src in inputs:
+            if _same(path, src):
+                raise InputError(option, "", f"{path}: is an input file; it would be "
+                                 "overwritten")
+
+
+def _is_device(path: str) -> bool:
+    """A character device or FIFO (written in place: /dev/null, /dev/stdout, a pipe)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISCHR(mode) or stat.S_ISFIFO(mode)
+
+
+def write_output(path: str | None, text: str, option: str) -> None:
+    """Write ``text`` to ``path`` (atomically for a regular file); a write error (disk
+    full, a file made read-only meanwhile ...) is an InputError naming the option."""
+    if path is None:
+        return
+    try:
+        write_text_atomic(path, text)
+    except OSError as exc:
+        raise InputError(option, "", f"{path}: cannot write ({exc.strerror or exc})") from None
+
+
+# ------------------------------------------------------------------------ resource limits
+
+
+def _memory_budget() -> float:
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        physical = math.inf
+    return min(defaults.MEMORY_BUDGET, physical / 2)
+
+
+def verify_cost(plant: IntervalPlant, order: int, samples: int, vertex_limit: int
+                ) -> tuple[float, float, int]:
+    """(bytes, seconds, vertices): a rough upper estimate of :func:`folmi.verify` on the
+    loop of ``plant`` with a controller of order ``order`` (measured on a 2-core machine)."""
+    n, l, k = plant.n, plant.l, plant.uncertain_entries
+    N = n + order
+    vertices = 2**k if k < 63 and 2**k <= vertex_limit else 0
+    member = 8.0 * (n * n + n * l + 6 * N * N)  # A, B, the closed loop, eigenvalues, LMIs
+    memory = vertices * (16.0 * k + member) + min(samples, defaults.CHUNK) * member
+    memory += 32.0 * N**4  # the certificate's semidefinite program (~N^2 variables)
+    eig = 3e-6 + 1.5e-8 * N**3  # seconds per member: batched eigvals and bookkeeping
+    seconds = (vertices + samples) * eig + vertices * (2e-5 + 1e-7 * N**3)  # + re-checks
+    seconds += _lmi_seconds(N, vertices)
+    return memory, seconds, vertices
+
+
+def _lmi_seconds(N: int, vertices: int) -> float:
+    """The certificate's solves: cutting planes on (about 32 active) vertices, or one
+    norm-bound LMI when the vertices are not enumerated."""
+    return 3.5e-4 * N**4 * min(vertices, 32) / 32 if vertices else 3.5e-7 * N**5
+
+
+def _size(x: float) -> str:
+    return f"{x / 2**30:.1f} GB" if x >= 2**30 else f"{x / 2**20:.0f} MB"
+
+
+def _duration(s: float) -> str:
+    return f"{s / 3600:.1f} h" if s >= 3600 else f"{s / 60:.0f} min" if s >= 60 else f"{s:.0f} s"
+
+
+def check_verify_budget(plant: IntervalPlant, orders: Sequence[int], samples: int,
+                        vertex_limit: int, runs: int = 1) -> None:
+    """InputError (before computing) if verifying the loops of the given controller orders,
+    ``runs`` times each, needs more memory or time than the limits of folmi.defaults."""
+    memory, seconds, vertices = 0.0, 0.0, 0
+    for order in orders:
+        m, s, v = verify_cost(plant, order, samples, vertex_limit)
+        memory, seconds, vertices = max(memory, m), seconds + runs * s, max(vertices, v)
+    budget = _memory_budget()
+    if memory > budget:
+        option = "--vertex-limit" if vertices else "--samples"
+        fix = (f"lower --vertex-limit below {vertices:,} (2^{plant.uncertain_entries} "
+               "vertices) to skip the enumeration" if vertices else "lower --samples")
+        raise InputError(option, "", f"the verification needs about {_size(memory)} of memory "
+                         f"(estimate; limit {_size(budget)}): {fix}")
+    if seconds > defaults.TIME_BUDGET:
+        N = plant.n + max(orders)
+        if _lmi_seconds(N, vertices) * runs > defaults.TIME_BUDGET / 2:  # the loop is large
+            raise InputError("plant", "", f"the closed loop has {N} states: its certificate "
+                             f"would take about {_duration(seconds)} (estimate; limit "
+                             f"{_duration(defaults.TIME_BUDGET)})")
+        option = "--vertex-limit" if vertices * 10 > samples else "--samples"
+        fix = (f"lower --vertex-limit below {vertices:,}" if option == "--vertex-limit"
+               else f"lower --samples (now {samples:,})")
+        raise InputError(option, "", f"the verification would take about {_duration(seconds)} "
+                         f"(estimate; limit {_duration(defaults.TIME_BUDGET)}): {fix}")
+
+
+def check_orders(plant: IntervalPlant, orders: Sequence[int], allow_high: bool,
+                 option: str) -> None:
+    """Controller orders n_c <= n, or <= HIGH_ORDER_FACTOR n with ``allow_high``."""
+    n = plant.n
+    cap = defaults.HIGH_ORDER_FACTOR * n if allow_high else n
+    high = [o for o in orders if o > cap]
+    if high:
+        if allow_high:
+            raise InputError(option, "", f"order {high[0]} is above {cap} = "
+                             f"{defaults.HIGH_ORDER_FACTOR} n (n = {n}): the LMIs would be "
+                             "too large to solve")
+        raise InputError(option, "", f"order {high[0]} is above the plant's n = {n} (a "
+                         "full-order controller); pass --allow-high-order to try it")
 
 
 def plant_json(plant: IntervalPlant) -> dict:
@@ -79,9 +312,14 @@ def result_json(plant: IntervalPlant, **parts) -> dict:
     return out
 
 
-def write_json(path: str | None, obj: dict) -> None:
-    if path:
+def write_json(path: str | None, obj: dict, option: str = "--json") -> None:
+    """:func:`folmi.io.write_json_atomic`; a write error is an InputError naming the option."""
+    if path is None:
+        return
+    try:
         write_json_atomic(path, obj)
+    except OSError as exc:
+        raise InputError(option, "", f"{path}: cannot write ({exc.strerror or exc})") from None
 
 
 def fmt(x: float | None, spec: str = ".4f") -> str:
@@ -99,8 +337,9 @@ def format_matrix(M: np.ndarray, spec: str = ".4g") -> str:
 
 def describe_plant(plant: IntervalPlant) -> str:
     k = plant.uncertain_entries
-    return (f"plant: {plant.name}: n={plant.n}, l={plant.l}, m={plant.m}, alpha={plant.alpha:g}, "
-            f"{k} uncertain entries, 2^{k} = {2**k} vertices")
+    count = f"2^{k} = {2**k}" if k <= 64 else f"2^{k}"
+    return (f"plant: {show(plant.name)}: n={plant.n}, l={plant.l}, m={plant.m}, "
+            f"alpha={plant.alpha:g}, {k} uncertain entries, {count} vertices")
 
 
 def print_verification(v) -> None:
@@ -109,7 +348,9 @@ def print_verification(v) -> None:
     if v.vertices_checked:
         print(f"  {'worst vertex':<14}{fmt(v.worst_vertex_margin):>14}{v.vertices_checked:>10}")
     else:
-        print(f"  {'worst vertex':<14}{'n/a':>14}{0:>10}  (2^k = {v.vertex_count} vertices: "
+        count = v.vertex_count
+        count = f"2^{count.bit_length() - 1}" if count.bit_length() > 64 else f"{count}"
+        print(f"  {'worst vertex':<14}{'n/a':>14}{0:>10}  (2^k = {count} vertices: "
               "too many to enumerate, see --vertex-limit)")
     if v.samples_checked:
         print(f"  {'worst sample':<14}{fmt(v.worst_sample_margin):>14}{v.samples_checked:>10}"
@@ -118,12 +359,12 @@ def print_verification(v) -> None:
     if c.kind == "none":
         print(f"  certificate: none ({c.note})")
     else:
-        check = (f"rigorous: every rounding error bounded, shift <= {c.bound:.1e}"
+        check = (f"rigorous: every rounding error bounded, shift <= {fmt(c.bound, '.1e')}"
                  if c.rigorous else "re-checked with numpy")
         print(f"  certificate: {c.kind}, {'holds' if c.holds else 'does not hold'}: "
               f"max eig {fmt(c.max_eig, '.3e')}, min eig P {fmt(c.min_eig_P, '.3e')} "
               f"({check}; {c.active_vertices} active vertices, {c.iterations} solves, "
-              f"solver {c.solver}, {c.seconds:.2f} s)")
+              f"solver {c.solver}, {fmt(c.seconds, '.2f')} s)")
         if not c.holds and c.note:
             print(f"    {c.note}")
     if v.counterexample:

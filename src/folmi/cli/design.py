@@ -2,60 +2,83 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
-from ..io import InputError, dump_controller_toml, load_plant, write_text_atomic
+from ..defaults import MAX_GAIN_BOUND, MAX_LMI_MARGIN
+from ..io import InputError, dump_controller_toml, load_plant
 from ..synthesis import METHODS, DesignResult, design
 from .common import (
     add_verify_options,
-    check_output,
+    check_orders,
+    check_outputs,
+    check_verify_budget,
     check_verify_options,
     describe_plant,
     design_exit_code,
+    float_option,
     fmt,
     format_matrix,
     print_verification,
     result_json,
+    show,
     write_json,
+    write_output,
 )
+
+MAX_ORDER = 1000  # orders above this are refused while parsing (before any plant is read)
+AUTO_RUNS = 5  # verifications of one "auto" design (one per attempt), for the budget
 
 
 def register(sub) -> None:
     p = sub.add_parser("design", help="synthesise a controller of a given order, then verify it")
     p.add_argument("plant", help="plant file (.toml or .json)")
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--order", type=str, help="controller order n_c >= 0")
+    g.add_argument("--order", type=str, help="controller order n_c >= 0 (at most the plant's n)")
     g.add_argument("--orders", type=str, help="several orders, e.g. 0-3 or 0,2")
+    p.add_argument("--allow-high-order", action="store_true",
+                   help="allow orders above the plant's n (up to 4 n)")
     p.add_argument("--method", default="auto",
                    help="synthesis method: auto (default: the cheapest certified), paper, exact, "
                         "scaled, vertex, iterative")
-    p.add_argument("--margin", type=float, default=None,
+    p.add_argument("--margin", type=float_option(0.0, MAX_LMI_MARGIN, low_open=True),
+                   default=None,
                    help="LMI margin: the LMI is required to be <= -margin*I (default 1e-3)")
-    p.add_argument("--stability-margin", type=float, default=None, metavar="DELTA",
-                   help="required margin δ (rad): |arg λ| > απ/2 + δ on the whole family")
-    p.add_argument("--gain-bound", type=float, default=None, metavar="G",
-                   help="bound on the controller's gain norm ‖[[D_C, C_C], [B_C, A_C]]‖₂")
+    p.add_argument("--stability-margin", type=float_option(0.0, math.pi, high_open=True),
+                   default=None, metavar="DELTA",
+                   help="required margin δ (rad): |arg λ| > απ/2 + δ on the whole family; "
+                        "δ < (2 - α)π/2")
+    p.add_argument("--gain-bound", type=float_option(0.0, MAX_GAIN_BOUND, low_open=True),
+                   default=None, metavar="G",
+                   help="bound on the controller's gain norm ‖[[D_C, C_C], [B_C, A_C]]‖₂ "
+                        f"(at most {MAX_GAIN_BOUND:.0e})")
     p.add_argument("--controller-out", metavar="FILE",
                    help="write the controller file (with --orders: FILE-ncN.toml per order)")
     add_verify_options(p)
     p.set_defaults(func=run)
 
 
+def _order(text: str, option: str) -> int:
+    text = text.strip()
+    if not (text.isascii() and text.isdigit()) or len(text) > 6 or int(text) > MAX_ORDER:
+        raise InputError(option, "", f"expected integers 0..{MAX_ORDER} (or a range like 0-3), "
+                         f"got {text[:40]!r}")
+    return int(text)
+
+
 def parse_orders(text: str, option: str) -> list[int]:
+    """'0-3' -> [0, 1, 2, 3]; '0,2' -> [0, 2]; each order once, in the order given."""
     out: list[int] = []
-    try:
-        for part in text.split(","):
-            if "-" in part.strip()[1:]:
-                lo, hi = part.split("-", 1)
-                out.extend(range(int(lo), int(hi) + 1))
-            else:
-                out.append(int(part))
-    except ValueError:
-        raise InputError(option, "", f"expected an integer >= 0 (or a range like 0-3), "
-                         f"got {text!r}") from None
-    if not out or any(o < 0 for o in out):
-        raise InputError(option, "", f"orders must be integers >= 0, got {text!r}")
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        if sep and not lo.strip():  # '-1': a negative order
+            raise InputError(option, "", f"orders must be integers >= 0, got {text[:40]!r}")
+        first = _order(lo, option)
+        last = _order(hi, option) if sep else first
+        if last < first:
+            raise InputError(option, "", f"empty range {part.strip()!r} (write LOW-HIGH)")
+        out.extend(o for o in range(first, last + 1) if o not in out)
     return out
 
 
@@ -106,34 +129,50 @@ def print_table(results: list[DesignResult]) -> None:
         print("  " + "".join(x.ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
 
 
+_OPTION_OF = (("stability_margin", "--stability-margin"), ("gain_bound", "--gain-bound"),
+              ("margin", "--margin"), ("vertex_limit", "--vertex-limit"),
+              ("samples", "--samples"), ("seed", "--seed"), ("order", "--order"),
+              ("method", "--method"), ("unknown method", "--method"), ("auto:", "--method"))
+
+
+def _option_error(exc: ValueError, plant: str) -> InputError:
+    """A ValueError of design() as an InputError naming the option it is about."""
+    text = str(exc)
+    for prefix, option in _OPTION_OF:
+        if text.startswith(prefix):
+            return InputError(option, "", text)
+    return InputError(plant, "", text)
+
+
 def run(args) -> int:
     check_verify_options(args)
     several = args.orders is not None
-    orders = parse_orders(args.orders, "--orders") if several else parse_orders(args.order,
-                                                                                 "--order")
+    option = "--orders" if several else "--order"
+    orders = parse_orders(args.orders if several else args.order, option)
     if not several and len(orders) != 1:
         raise InputError("--order", "", "takes one order; use --orders for several")
     if args.method not in METHODS:
         raise InputError("--method", "", f"unknown method {args.method!r}; available: "
                          f"{', '.join(METHODS)}")
-    check_output(args.controller_out, "--controller-out")
+    outs = [(args.json, "--json")]
+    if args.controller_out is not None:
+        outs += [(controller_path(args.controller_out, o, several), "--controller-out")
+                 for o in orders]
+    check_outputs(outs, inputs=[args.plant])
     plant = load_plant(args.plant)
-    options = {}
-    if args.margin is not None:
-        if not args.margin > 0:
-            raise InputError("--margin", "", f"must be > 0, got {args.margin}")
-        options["margin"] = args.margin
-    for opt, key in (("--stability-margin", "stability_margin"), ("--gain-bound", "gain_bound")):
-        value = getattr(args, key)
-        if value is None:
-            continue
-        if not (value > 0 if key == "gain_bound" else value >= 0) or value != value:
-            raise InputError(opt, "", f"must be {'> 0' if key == 'gain_bound' else '>= 0'}, "
-                             f"got {value}")
-        options[key] = value
+    check_orders(plant, orders, args.allow_high_order, option)
+    options = {k: getattr(args, k) for k in ("margin", "stability_margin", "gain_bound")
+               if getattr(args, k) is not None}
+    sm = options.get("stability_margin")
+    if sm is not None and not sm < (2 - plant.alpha) * math.pi / 2:
+        raise InputError("--stability-margin", "", f"must be < (2 - alpha) pi/2 = "
+                         f"{(2 - plant.alpha) * math.pi / 2:.4g} for alpha = {plant.alpha:g}, "
+                         f"got {sm:g}")
+    check_verify_budget(plant, orders, args.samples, args.vertex_limit,
+                        runs=AUTO_RUNS if args.method == "auto" else 1)
     options["progress"] = None if args.quiet else (
-        lambda msg: print(f"folmi design: {msg}", file=sys.stderr, flush=True))
-    print(f"folmi design: {args.plant}, method {args.method}")
+        lambda msg: print(f"folmi design: {show(msg)}", file=sys.stderr, flush=True))
+    print(f"folmi design: {show(args.plant)}, method {args.method}")
     print("  " + describe_plant(plant))
     results = []
     for order in orders:
@@ -142,16 +181,16 @@ def run(args) -> int:
                        samples=args.samples, seed=args.seed, vertex_limit=args.vertex_limit,
                        **options)
         except ValueError as exc:
-            raise InputError("--order", "", str(exc)) from None
+            raise _option_error(exc, args.plant) from None
         print_result(r)
         results.append(r)
     if args.controller_out:
         for r in results:
             if r.controller is not None:
-                write_text_atomic(controller_path(args.controller_out, r.order, several),
-                                  dump_controller_toml(r.controller, f"folmi design "
-                                                       f"--method {r.method}, n_c = {r.order}, "
-                                                       f"verdict {r.verdict}"))
+                text = dump_controller_toml(r.controller, f"folmi design --method {r.method}, "
+                                            f"n_c = {r.order}, verdict {r.verdict}")
+                write_output(controller_path(args.controller_out, r.order, several), text,
+                             "--controller-out")
     if several:
         print_table(results)
         write_json(args.json, result_json(plant, designs=[r.to_dict() for r in results]))

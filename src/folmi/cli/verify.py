@@ -6,12 +6,14 @@ from ..io import load_controller, load_plant
 from ..stability import verify
 from .common import (
     add_verify_options,
-    check_output,
+    check_outputs,
+    check_verify_budget,
     check_verify_options,
     describe_plant,
     format_matrix,
     print_verification,
     result_json,
+    show,
     verdict_exit_code,
     write_json,
 )
@@ -30,12 +32,14 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_verify_options(args)
-    check_output(args.certificate_out, "--certificate-out")
+    check_outputs([(args.json, "--json"), (args.certificate_out, "--certificate-out")],
+                  inputs=[args.plant, args.controller])
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
+    check_verify_budget(plant, [ctrl.order], args.samples, args.vertex_limit)
     v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
                vertex_limit=args.vertex_limit, solver=args.solver)
-    print(f"folmi verify: {args.controller} on {args.plant}")
+    print(f"folmi verify: {show(args.controller)} on {show(args.plant)}")
     print("  " + describe_plant(plant))
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print_verification(v)
@@ -44,8 +48,10 @@ def run(args) -> int:
         if v.certificate.holds:
             from ..certfile import certificate_dict
 
-            write_json(args.certificate_out, certificate_dict(plant, ctrl, v.certificate))
-            print(f"  wrote {args.certificate_out} (folmi check-certificate re-validates it)")
+            write_json(args.certificate_out, certificate_dict(plant, ctrl, v.certificate),
+                       "--certificate-out")
+            print(f"  wrote {show(args.certificate_out)} (folmi check-certificate re-validates "
+                  "it)")
         else:
-            print(f"  no certificate to write to {args.certificate_out}")
+            print(f"  no certificate to write to {show(args.certificate_out)}")
     return verdict_exit_code(v.verdict)
