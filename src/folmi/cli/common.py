@@ -28,7 +28,7 @@ from . import OptionValueError
 
 # exit codes of analyze / verify / design (the library knows nothing of them)
 EXIT_CODES = {"certified": 0, "violated": 1, "inconclusive": 3}
-EXIT_USAGE, EXIT_NO_CONTROLLER = 2, 4
+EXIT_USAGE, EXIT_NO_CONTROLLER, EXIT_SPEC_MISSED = 2, 4, 5
 
 
 def show(text: object) -> str:
@@ -43,10 +43,14 @@ def verdict_exit_code(verdict) -> int:
 
 
 def design_exit_code(result) -> int:
-    """:func:`verdict_exit_code` of the verification, or 4 when no controller was produced."""
+    """:func:`verdict_exit_code` of the verification, 4 when no controller was produced, 5
+    when the controller is certified but a requested specification is not."""
     if result.controller is None or result.verification is None:
         return EXIT_NO_CONTROLLER
-    return verdict_exit_code(result.verification.verdict)
+    code = verdict_exit_code(result.verification.verdict)
+    if code == 0 and not result.spec_met:
+        return EXIT_SPEC_MISSED
+    return code
 
 
 # ------------------------------------------------------------------ argparse type functions

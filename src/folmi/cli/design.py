@@ -53,6 +53,17 @@ def register(sub) -> None:
                    default=None, metavar="G",
                    help="bound on the controller's gain norm ‖[[D_C, C_C], [B_C, A_C]]‖₂ "
                         f"(at most {MAX_GAIN_BOUND:.0e})")
+    p.add_argument("--decay", type=float_option(0.0, 1e12), default=None, metavar="SIGMA",
+                   help="required decay rate σ >= 0: the eigenvalues of A_cl + σI satisfy "
+                        "Matignon's condition on the whole family (every method)")
+    p.add_argument("--objective", choices=["first", "margin", "decay", "gain"],
+                   default="first",
+                   help="first (default): the first certified controller, cheapest method "
+                        "first; margin: the largest certified box scaling; decay: the "
+                        "largest σ; gain: the smallest gain norm")
+    p.add_argument("--objective-budget", type=float_option(0.0, 1e6, low_open=True),
+                   default=120.0, metavar="SECONDS",
+                   help="time for --objective margin|decay|gain (default 120 s)")
     p.add_argument("--controller-out", metavar="FILE",
                    help="write the controller file (with --orders: FILE-ncN.toml per order)")
     add_verify_options(p)
@@ -107,10 +118,24 @@ def print_result(r: DesignResult) -> None:
         print(f"  {'n_c':<5}{'A_C':<28}{'B_C':<20}{'C_C':<22}D_C")
         print(f"  {c.order:<5}{format_matrix(c.A_C):<28}{format_matrix(c.B_C):<20}"
               f"{format_matrix(c.C_C):<22}{format_matrix(c.D_C)}")
+    if r.reduced_controller is not None:
+        red = r.reduced_controller
+        print(f"  reduced: an equivalent controller of order {red.order}, "
+              f"D_C = {format_matrix(red.D_C)}")
     if r.verification is not None:
         print_verification(r.verification)
+        v = r.verification
+        if v.slowest_mode is not None:
+            print(f"  slowest mode |lambda| = {v.slowest_mode:.4g}; decay rate "
+                  f"{v.decay_rate:.4g} (the largest sigma every checked member allows)")
     else:
         print("  verdict: no controller (exit 4)")
+    if r.spec:
+        print(f"  {'specification':<18}{'requested':>11}{'achieved':>11}  certified")
+        for name, sp in r.spec.items():
+            got = fmt(sp["achieved"], ".4g")
+            print(f"  {name:<18}{sp['requested']:>11.4g}{got:>11}  "
+                  f"{'yes' if sp['met'] else 'NO (exit 5)'}")
 
 
 def print_table(results: list[DesignResult]) -> None:
@@ -130,6 +155,7 @@ def print_table(results: list[DesignResult]) -> None:
 
 
 _OPTION_OF = (("stability_margin", "--stability-margin"), ("gain_bound", "--gain-bound"),
+              ("decay", "--decay"), ("objective", "--objective"),
               ("margin", "--margin"), ("vertex_limit", "--vertex-limit"),
               ("samples", "--samples"), ("seed", "--seed"), ("order", "--order"),
               ("method", "--method"), ("unknown method", "--method"), ("auto:", "--method"))
@@ -161,8 +187,11 @@ def run(args) -> int:
     check_outputs(outs, inputs=[args.plant])
     plant = load_plant(args.plant)
     check_orders(plant, orders, args.allow_high_order, option)
-    options = {k: getattr(args, k) for k in ("margin", "stability_margin", "gain_bound")
+    options = {k: getattr(args, k) for k in ("margin", "stability_margin", "gain_bound",
+                                            "decay")
                if getattr(args, k) is not None}
+    options["objective"] = args.objective
+    options["objective_budget"] = args.objective_budget
     sm = options.get("stability_margin")
     if sm is not None and not sm < (2 - plant.alpha) * math.pi / 2:
         raise InputError("--stability-margin", "", f"must be < (2 - alpha) pi/2 = "
