@@ -680,9 +680,6 @@ def test_interrupt_during_startup_is_one_line(tmp_path, target, mode):
     assert "interrupted" in proc.stderr and "Traceback" not in proc.stderr
 
 
-@pytest.mark.xfail(strict=True, reason="folmi/__init__.py imports numpy (via io, models) "
-                   "before any code of folmi.cli or folmi.__main__ runs: the imports there must "
-                   "be lazy (issue 12 item 7)")
 @pytest.mark.parametrize("mode", ["module", "script"])
 def test_interrupt_while_importing_the_package_is_one_line(tmp_path, mode):
     proc = _interrupted(tmp_path, "numpy", mode)
@@ -829,8 +826,6 @@ def test_api_verify_samples_is_memory_bounded(monkeypatch):
     assert max(sizes) <= st.CHUNK and sum(sizes) == 3 * st.CHUNK + 5
 
 
-@pytest.mark.xfail(strict=True, reason="stability.verify: samples and vertex_limit have no "
-                   "upper bound (defaults.MAX_SAMPLES, MAX_VERTEX_LIMIT)")
 @pytest.mark.parametrize("kwargs,name", [({"samples": 10**9}, "samples"),
                                          ({"vertex_limit": 2**40}, "vertex_limit")])
 def test_api_verify_upper_bounds(kwargs, name):
@@ -838,8 +833,6 @@ def test_api_verify_upper_bounds(kwargs, name):
         folmi.verify(_certain_plant(), None, **kwargs)  # certain: nothing would be computed
 
 
-@pytest.mark.xfail(strict=True, reason="synthesis/options.py: gain_bound above ~1e20 makes "
-                   "Clarabel panic (a BaseException); cap it at defaults.MAX_GAIN_BOUND")
 def test_api_gain_bound_upper_bound():
     from folmi.synthesis import DesignOptions
 

@@ -3,13 +3,18 @@
 from importlib import import_module
 
 from .errors import InputError, SolverFailure
-from .io import load_controller, load_plant
-from .models import Controller, IntervalMatrix, IntervalPlant, closed_loop, closed_loop_batch
 
 __version__ = "0.1.0"
 
 # heavy parts (CVXPY, matplotlib, python-control, dask) load on first use
 _LAZY = {
+    "load_controller": "io",
+    "load_plant": "io",
+    "Controller": "models",
+    "IntervalMatrix": "models",
+    "IntervalPlant": "models",
+    "closed_loop": "models",
+    "closed_loop_batch": "models",
     "plot_eigenvalues": "plotting",
     "plot_response": "plotting",
     "SimulationResult": "simulation",

@@ -43,16 +43,20 @@ def _tree_dict(node: dict) -> dict:
             "high": _tree_dict(node["high"])}
 
 
-def certificate_dict(plant: IntervalPlant, controller: Controller, cert: Certificate) -> dict:
-    """The JSON object of a certificate file for a certificate that holds."""
+def certificate_dict(plant: IntervalPlant, controller: Controller, cert: Certificate,
+                     stability_margin: float = 0.0, decay: float = 0.0) -> dict:
+    """The JSON object of a certificate file for a certificate that holds (of the region
+    |arg λ(A_cl + σI)| > απ/2 + δ for a margin δ and a decay rate σ)."""
     from . import __version__
 
+    region = {"stability_margin": float(stability_margin), "decay": float(decay)}
     if cert.kind == "partition-lmi" and cert.partition is not None:
         return {"format": FORMAT, "folmi_version": __version__, "kind": cert.kind,
                 "alpha": plant.alpha, "tree": _tree_dict(cert.partition.tree),
                 "covers": {"partition": "whole box", "leaves": cert.partition.leaves},
                 "plant": plant.to_dict(), "controller": controller.to_dict(),
-                "bounds": {"rigorous": cert.rigorous}, "solver": cert.solver}
+                "bounds": {"rigorous": cert.rigorous}, "solver": cert.solver,
+                "region": region}
     if cert.kind not in KINDS or cert.P is None:
         raise ValueError(f"no certificate to write (kind {cert.kind!r})")
     X = np.asarray(cert.P)
@@ -72,6 +76,7 @@ def certificate_dict(plant: IntervalPlant, controller: Controller, cert: Certifi
         "bounds": {"rigorous": cert.rigorous, "shift": cert.bound, "max_eig": cert.max_eig,
                    "min_eig_X": cert.min_eig_P},
         "solver": cert.solver,
+        "region": region,
     }
 
 
@@ -87,6 +92,33 @@ def _matrix(value: Any, src: str, key: str, n: int | None = None) -> np.ndarray:
     return M
 
 
+def _region(data: dict, src: str) -> tuple[float, float]:
+    from . import validate
+
+    reg = data.get("region") or {}
+    if not isinstance(reg, dict):
+        raise InputError(src, "region", "expected an object {stability_margin, decay}")
+    out = []
+    for key in ("stability_margin", "decay"):
+        try:
+            out.append(validate.real(reg.get(key, 0.0), key, 0))
+        except (TypeError, ValueError) as exc:
+            raise InputError(src, f"region.{key}", str(exc).removeprefix(key + " ")) from None
+    return out[0], out[1]
+
+
+def _alpha_field(data: dict, src: str):
+    from . import validate
+
+    a = data.get("alpha")
+    if a is None:
+        return None
+    try:
+        return validate.alpha(a)
+    except (TypeError, ValueError) as exc:
+        raise InputError(src, "alpha", str(exc).removeprefix("alpha ")) from None
+
+
 def parse(data: Any, src: str = "<certificate>") -> dict:
     """Validate the structure of a certificate file: kind, X (and Λ), as numpy."""
     if not isinstance(data, dict):
@@ -98,7 +130,7 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
         raise InputError(src, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind == "partition-lmi":
         return {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0),
-                "alpha": data.get("alpha")}
+                "alpha": _alpha_field(data, src), "region": _region(data, src)}
     X = _parse_x(data.get("X"), src, "X")
     lam = None
     if kind == "norm-bound-lmi":
@@ -106,7 +138,8 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
         if not isinstance(raw, list) or not raw:
             raise InputError(src, "multiplier", "expected a non-empty list of numbers")
         lam = _matrix([raw], src, "multiplier")[0]
-    return {"kind": kind, "X": X, "multiplier": lam, "alpha": data.get("alpha")}
+    return {"kind": kind, "X": X, "multiplier": lam, "alpha": _alpha_field(data, src),
+            "region": _region(data, src)}
 
 
 def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
@@ -137,13 +170,13 @@ def _parse_tree(node: Any, src: str, key: str, depth: int) -> dict:
             "high": _parse_tree(node.get("high"), src, key + ".high", depth + 1)}
 
 
-def _check_tree(plant: IntervalPlant, controller: Controller, node: dict, loA, hiA, loB,
-                hiB) -> tuple[int, int, float]:
+def _check_tree(plant: IntervalPlant, controller: Controller, node: dict, decay: float, loA,
+                hiA, loB, hiB) -> tuple[int, int, float]:
     """(leaves, failed leaves, largest shift) of a partition tree on the box [lo, hi]."""
     if "X" in node:
         sub = IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
                             plant.C, plant.name)
-        r = _check_vertices(sub, controller, node["X"], CHECK_VERTEX_LIMIT)
+        r = _check_vertices(sub, controller, node["X"], CHECK_VERTEX_LIMIT, decay)
         return 1, 0 if r.holds else 1, r.bound
     entries = [("A", i, j) for i, j in plant.A.uncertain_indices] + \
         [("B", i, j) for i, j in plant.B.uncertain_indices]
@@ -157,11 +190,11 @@ def _check_tree(plant: IntervalPlant, controller: Controller, node: dict, loA, h
     hi1[i, j] = node["at"]
     lo2[i, j] = node["at"]
     if which == "A":
-        a = _check_tree(plant, controller, node["low"], loA, hi1, loB, hiB)
-        b = _check_tree(plant, controller, node["high"], lo2, hiA, loB, hiB)
+        a = _check_tree(plant, controller, node["low"], decay, loA, hi1, loB, hiB)
+        b = _check_tree(plant, controller, node["high"], decay, lo2, hiA, loB, hiB)
     else:
-        a = _check_tree(plant, controller, node["low"], loA, hiA, loB, hi1)
-        b = _check_tree(plant, controller, node["high"], loA, hiA, lo2, hiB)
+        a = _check_tree(plant, controller, node["low"], decay, loA, hiA, loB, hi1)
+        b = _check_tree(plant, controller, node["high"], decay, loA, hiA, lo2, hiB)
     return a[0] + b[0], a[1] + b[1], max(a[2], b[2])
 
 
@@ -173,8 +206,14 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
     this plant's α; a certificate made for another box, controller or α does not hold.
     """
     controller.check_fits(plant)
+    delta, decay = cert.get("region", (0.0, 0.0))
+    if delta:
+        from .lmi import sector_alpha
+
+        plant = IntervalPlant(sector_alpha(plant.alpha, delta), plant.A, plant.B, plant.C,
+                              plant.name)
     if cert["kind"] == "partition-lmi":
-        leaves, failed, bound = _check_tree(plant, controller, cert["tree"],
+        leaves, failed, bound = _check_tree(plant, controller, cert["tree"], decay,
                                             plant.A.lower.copy(), plant.A.upper.copy(),
                                             plant.B.lower.copy(), plant.B.upper.copy())
         return RigorousCheck(failed == 0, bound, failed, leaves,
@@ -183,8 +222,9 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
         X = _fit_x(plant, controller, cert["X"])
         if X is None:
             return _wrong_size(plant, controller, cert["X"])
-        return rigorous_norm_bound_check(plant, controller, X, cert["multiplier"], plant.alpha)
-    return _check_vertices(plant, controller, cert["X"], vertex_limit)
+        return rigorous_norm_bound_check(plant, controller, X, cert["multiplier"], plant.alpha,
+                                         decay)
+    return _check_vertices(plant, controller, cert["X"], vertex_limit, decay)
 
 
 def _fit_x(plant, controller, X):
@@ -203,7 +243,7 @@ def _wrong_size(plant, controller, X) -> RigorousCheck:
 
 
 def _check_vertices(plant: IntervalPlant, controller: Controller, X: np.ndarray,
-                    vertex_limit: int) -> RigorousCheck:
+                    vertex_limit: int, decay: float = 0.0) -> RigorousCheck:
     """The rigorous vertex check of one X on all vertices of the box, in chunks."""
     Xf = _fit_x(plant, controller, X)
     if Xf is None:
@@ -218,7 +258,7 @@ def _check_vertices(plant: IntervalPlant, controller: Controller, X: np.ndarray,
         idx = np.arange(start, min(start + step, 2**k))
         signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0
         Av, Bv = plant.members_from_signs(signs)
-        r = rigorous_vertex_check(Av, Bv, plant.C, controller, Xf, plant.alpha)
+        r = rigorous_vertex_check(Av, Bv, plant.C, controller, Xf, plant.alpha, decay=decay)
         failed, bound, checked = failed + r.failed, max(bound, r.bound), checked + r.checked
         if not r.holds and r.note.startswith("X"):
             return r

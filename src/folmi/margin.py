@@ -101,8 +101,9 @@ class RobustMargin:
 class _Family:
     """A0 + ρ Σ δ_i r_i E_i for the uncertain entries, with exact clipping into the box."""
 
-    def __init__(self, plant: IntervalPlant, controller: Controller):
+    def __init__(self, plant: IntervalPlant, controller: Controller, decay: float = 0.0):
         self.plant, self.controller, self.alpha = plant, controller, plant.alpha
+        self.decay = decay
         self.A0, self.B0 = plant.nominal()
         self.iA, self.iB = plant.A.uncertain_indices, plant.B.uncertain_indices
         self.rA = plant.A.radius[self.iA[:, 0], self.iA[:, 1]] if len(self.iA) else np.zeros(0)
@@ -116,8 +117,10 @@ class _Family:
         return scale_box(self.plant, rho).members_from_signs(np.clip(delta, -1, 1))
 
     def closed_loops(self, rho: float, delta: np.ndarray) -> np.ndarray:
+        """A_cl + σI of the members (σ the decay rate of the specified region)."""
         As, Bs = self.members(rho, delta)
-        return closed_loop_batch(As, Bs, self.plant.C, self.controller)
+        Acl = closed_loop_batch(As, Bs, self.plant.C, self.controller)
+        return Acl + self.decay * np.eye(Acl.shape[-1]) if self.decay else Acl
 
     def margins(self, rho: float, delta: np.ndarray) -> np.ndarray:
         return matignon_margins(self.closed_loops(rho, delta), self.alpha)
@@ -190,7 +193,7 @@ def _confirm(fam: _Family, rho: float, delta: np.ndarray):
     from .exact import classify_member
 
     A, B = fam.members(rho, delta[None])
-    st = classify_member(A[0], B[0], fam.plant.C, fam.controller, fam.alpha)
+    st = classify_member(A[0], B[0], fam.plant.C, fam.controller, fam.alpha, fam.decay)
     return st, A[0], B[0]
 
 
@@ -303,6 +306,9 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
     return False, X, None
 
 
+_certify_box_decay = _certify_box
+
+
 def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
     return IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
                          plant.C, plant.name)
@@ -390,11 +396,16 @@ def _split_scores(plant, controller, sub, entries, X, loA, hiA, loB, hiB) -> np.
     return width * (sens + 1e-12)
 
 
-def _common_p(plant, controller, hi: float, tol: float, solver: str, deadline: float) -> float:
+def _common_p(plant, controller, hi: float, tol: float, solver: str, deadline: float,
+              decay: float = 0.0) -> float:
     """The largest ρ in [0, hi] (bisection) certified by one rigorous common X."""
     if plant.is_certain:
         return 0.0
     lo = 0.0
+
+    def _certify_box(p, c, s):  # the region's decay in every certificate
+        return _certify_box_decay(p, c, s, None, decay)
+
     ok0, _, _ = _certify_box(scale_box(plant, 0.0), controller, solver)
     if not ok0:
         return 0.0
@@ -423,6 +434,8 @@ def robust_margin(
     solver: str = SOLVER,
     vertex_limit: int = SEARCH_VERTEX_LIMIT,
     progress: Callable[[str], None] | None = None,
+    stability_margin: float = 0.0,
+    decay: float = 0.0,
 ) -> RobustMargin:
     """Certified lower and upper bounds on the box scaling ρ the loop tolerates.
 
@@ -432,6 +445,8 @@ def robust_margin(
     tolerance : stop when upper / lower − 1 < tolerance (default 1 %).
     budget : seconds for the whole search.
     seed : seed of the random directions (boxes with more than 4,096 vertices).
+    stability_margin, decay : the region (|arg λ(A_cl + σI)| > απ/2 + δ) whose robust
+        stability is measured (default: Matignon's region).
 
     Returns
     -------
@@ -460,7 +475,13 @@ def robust_margin(
                          f"more than vertex_limit = {vertex_limit}")
     say = progress or (lambda _m: None)
     deadline = t0 + budget
-    fam = _Family(plant, controller)
+    decay = validate.real(decay, "decay", 0)
+    if stability_margin:
+        from .lmi import sector_alpha
+
+        plant = IntervalPlant(sector_alpha(plant.alpha, stability_margin), plant.A, plant.B,
+                              plant.C, plant.name)
+    fam = _Family(plant, controller, decay)
     rng = np.random.default_rng(seed)
     history = []
     crit = _upper(fam, RHO_MAX, rng, t0 + 0.4 * budget, tolerance, say) if fam.k else None
@@ -468,7 +489,7 @@ def robust_margin(
     if crit is None and fam.k == 0:  # a certain plant: stable or not, no scaling matters
         from .exact import classify_member
 
-        st = classify_member(*plant.nominal(), plant.C, controller, plant.alpha)
+        st = classify_member(*plant.nominal(), plant.C, controller, plant.alpha, decay)
         if st.unstable:
             A0, B0 = plant.nominal()
             crit = CriticalMember(0.0, A0, B0, np.zeros(0), st.eigenvalue or (np.nan, np.nan),
@@ -478,7 +499,7 @@ def robust_margin(
     cp_lim = 0.0
     if upper > 0:
         say("margin: common Lyapunov matrix (bisection in the scale)")
-        cp_lim = _common_p(plant, controller, upper, tolerance, solver, deadline)
+        cp_lim = _common_p(plant, controller, upper, tolerance, solver, deadline, decay)
     lower = cp_lim
     history.append({"stage": "common-P", "lower": lower, "seconds": time.perf_counter() - t0})
     nodes, partition = 0, None
@@ -495,7 +516,8 @@ def robust_margin(
         say(f"margin: branch and bound at scale {target:.6g} (lower {lower:.6g}, "
             f"upper {upper:.6g})")
         part, n_nodes, bad = certify_partition(scale_box(plant, target), controller, solver,
-                                               time.perf_counter() + remaining / 2)
+                                               time.perf_counter() + remaining / 2,
+                                               decay=decay)
         nodes += n_nodes
         if part.complete:
             lower, partition = target, part

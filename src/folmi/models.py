@@ -54,8 +54,8 @@ class IntervalMatrix(_ArrayValue):
     upper: np.ndarray
 
     def __post_init__(self) -> None:
-        lo = _as_matrix(self.lower, "lower")
-        hi = _as_matrix(self.upper, "upper")
+        lo = _as_matrix(self.lower, "lower") + 0.0  # + 0.0 turns -0.0 into 0.0
+        hi = _as_matrix(self.upper, "upper") + 0.0
         if lo.shape != hi.shape:
             raise ValueError(f"lower has shape {lo.shape} but upper has shape {hi.shape}")
         bad = np.argwhere(lo > hi)

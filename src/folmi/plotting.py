@@ -9,7 +9,6 @@ functions work headless (Agg) and do not touch pyplot's global state.
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,23 +55,19 @@ FIGURE_FORMATS = _FORMATS
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: float = 150) -> None:
-    """Save ``fig`` to ``path`` (PNG, SVG or PDF by the suffix), atomically: render to a
-    temporary file in the same folder, then rename it over ``path``."""
+    """Save ``fig`` to ``path`` (PNG, SVG or PDF by the suffix), atomically, with the one
+    writer of :mod:`folmi.io` (a device or FIFO is written in place, never replaced)."""
+    import io as _io
+
+    from .io import write_bytes_atomic
+
     p = Path(path)
     fmt = FIGURE_FORMATS.get(p.suffix.lower())
     if fmt is None:
         raise ValueError(f"unknown figure type {p.suffix!r} (use .png, .svg or .pdf)")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=p.suffix, dir=p.parent)
-    os.close(fd)
-    try:
-        umask = os.umask(0o022)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a figure is an ordinary file
-        fig.savefig(tmp, format=fmt, dpi=dpi)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = _io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=dpi)
+    write_bytes_atomic(p, buf.getvalue())
 
 
 def new_axes(figsize: tuple[float, float] = (6.4, 6.0)) -> Axes:

@@ -16,7 +16,17 @@ import numpy as np
 
 from . import validate
 from .certificates import Certificate, norm_bound_certificate, vertex_certificate
-from .defaults import BRANCH_BUDGET, CHUNK, SAMPLES, SEED, SOLVER, VERTEX_LIMIT
+from .defaults import (
+    BRANCH_BUDGET,
+    CHUNK,
+    MAX_ENTRY,
+    MAX_SAMPLES,
+    MAX_VERTEX_LIMIT,
+    SAMPLES,
+    SEED,
+    SOLVER,
+    VERTEX_LIMIT,
+)
 from .models import Controller, IntervalPlant, closed_loop, closed_loop_batch, iter_chunks
 from .uncertainty import closed_loop_factors
 
@@ -113,7 +123,6 @@ def open_loop(plant: IntervalPlant) -> Controller:
 
 
 STREAM = 2**16  # above this many vertices, verify streams them in chunks (bounded memory)
-MAX_ENTRY = 1e150  # |entries| of the closed loop beyond this overflow the LMI products
 CONFIRM = 20  # members re-checked exactly when their float margin says unstable
 NEAR = 1e-6  # a float margin below this is re-checked exactly too (rounding can hide a sign)
 
@@ -266,8 +275,8 @@ def verify(
     t0 = time.perf_counter()
     controller = open_loop(plant) if controller is None else controller
     controller.check_fits(plant)
-    samples = validate.integer(samples, "samples", 0)
-    vertex_limit = validate.integer(vertex_limit, "vertex_limit", 1)
+    samples = validate.integer(samples, "samples", 0, MAX_SAMPLES)
+    vertex_limit = validate.integer(vertex_limit, "vertex_limit", 1, MAX_VERTEX_LIMIT)
     if seed is not None:
         seed = validate.integer(seed, "seed", 0)
     solver = check_solver(solver)

@@ -14,6 +14,7 @@ from .common import (
     describe_plant,
     format_matrix,
     result_json,
+    show,
     verdict_exit_code,
     write_json,
 )
@@ -28,6 +29,10 @@ def register(sub) -> None:
                    help=f"stop when upper/lower - 1 < TOL (default {MARGIN_TOLERANCE:g})")
     p.add_argument("--budget", type=float, default=MARGIN_BUDGET, metavar="SECONDS",
                    help=f"time for the search (default {MARGIN_BUDGET:g} s)")
+    p.add_argument("--stability-margin", type=float, default=0.0, metavar="DELTA",
+                   help="measure the margin of the region |arg λ| > απ/2 + δ")
+    p.add_argument("--decay", type=float, default=0.0, metavar="SIGMA",
+                   help="measure the margin of the region shifted left by σ")
     add_verify_options(p)
     p.set_defaults(func=run)
 
@@ -41,6 +46,9 @@ def run(args) -> int:
         raise InputError("--tolerance", "", f"must be in (0, 1), got {args.tolerance}")
     if not (np.isfinite(args.budget) and args.budget > 0):
         raise InputError("--budget", "", f"must be > 0 seconds, got {args.budget}")
+    for opt, val in (("--stability-margin", args.stability_margin), ("--decay", args.decay)):
+        if not (np.isfinite(val) and val >= 0):
+            raise InputError(opt, "", f"must be a finite number >= 0, got {val}")
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     say = None if args.quiet else (lambda m: print(f"folmi {m}", file=sys.stderr, flush=True))
@@ -48,12 +56,17 @@ def run(args) -> int:
         m = robust_margin(plant, ctrl, tolerance=args.tolerance, budget=args.budget,
                           seed=args.seed, solver=args.solver,
                           vertex_limit=min(args.vertex_limit, SEARCH_VERTEX_LIMIT),
-                          progress=say)
+                          progress=say, stability_margin=args.stability_margin,
+                          decay=args.decay)
     except ValueError as exc:
-        raise InputError("--vertex-limit", "", str(exc)) from None
+        text = str(exc)
+        option = "--stability-margin" if text.startswith("stability_margin") else \
+            "--decay" if text.startswith("decay") else "--vertex-limit"
+        raise InputError(option, "", text) from None
     v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
-               vertex_limit=args.vertex_limit, solver=args.solver, budget=0)
-    print(f"folmi margin: {args.controller} on {args.plant}")
+               vertex_limit=args.vertex_limit, solver=args.solver, budget=0,
+               stability_margin=args.stability_margin, decay=args.decay)
+    print(f"folmi margin: {show(args.controller)} on {show(args.plant)}")
     print("  " + describe_plant(plant))
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print("  scale rho of the box about its midpoint (rho = 1 is the given box)")

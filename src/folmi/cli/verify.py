@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ..io import load_controller, load_plant
+from ..defaults import BRANCH_BUDGET
+from ..io import InputError, load_controller, load_plant
 from ..stability import verify
 from .common import (
     add_verify_options,
@@ -10,6 +11,7 @@ from .common import (
     check_verify_budget,
     check_verify_options,
     describe_plant,
+    float_option,
     format_matrix,
     print_verification,
     result_json,
@@ -24,6 +26,14 @@ def register(sub) -> None:
     p.add_argument("plant", help="plant file (.toml or .json)")
     p.add_argument("controller", help="controller file (.toml or .json)")
     add_verify_options(p)
+    p.add_argument("--stability-margin", type=float_option(0.0, 3.2, high_open=True),
+                   default=0.0, metavar="DELTA",
+                   help="verify |arg λ| > απ/2 + δ (radians) on the whole family")
+    p.add_argument("--decay", type=float_option(0.0, 1e12), default=0.0, metavar="SIGMA",
+                   help="verify that the eigenvalues of A_cl + σI satisfy Matignon's condition")
+    p.add_argument("--budget", type=float_option(0.0, 1e6), default=BRANCH_BUDGET,
+                   metavar="SECONDS", help="branch and bound when one common certificate "
+                   f"fails (default {BRANCH_BUDGET:g} s; 0: none)")
     p.add_argument("--certificate-out", metavar="FILE",
                    help="write the certificate (JSON) when the verdict is certified; "
                         "folmi check-certificate re-validates it")
@@ -37,8 +47,14 @@ def run(args) -> int:
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     check_verify_budget(plant, [ctrl.order], args.samples, args.vertex_limit)
-    v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
-               vertex_limit=args.vertex_limit, solver=args.solver)
+    try:
+        v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
+                   vertex_limit=args.vertex_limit, solver=args.solver, budget=args.budget,
+                   stability_margin=args.stability_margin, decay=args.decay)
+    except ValueError as exc:
+        if str(exc).startswith("stability_margin"):
+            raise InputError("--stability-margin", "", str(exc)) from None
+        raise
     print(f"folmi verify: {show(args.controller)} on {show(args.plant)}")
     print("  " + describe_plant(plant))
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
@@ -48,8 +64,9 @@ def run(args) -> int:
         if v.certificate.holds:
             from ..certfile import certificate_dict
 
-            write_json(args.certificate_out, certificate_dict(plant, ctrl, v.certificate),
-                       "--certificate-out")
+            write_json(args.certificate_out,
+                       certificate_dict(plant, ctrl, v.certificate, args.stability_margin,
+                                        args.decay), "--certificate-out")
             print(f"  wrote {show(args.certificate_out)} (folmi check-certificate re-validates "
                   "it)")
         else:

@@ -81,12 +81,14 @@ class DesignOptions:
                              f"{self.objective!r}")
         g = self.gain_bound
         if g is not None and (isinstance(g, bool) or not isinstance(g, int | float)
-                              or not math.isfinite(g) or not g > 0):
-            raise ValueError(f"gain_bound must be a finite number > 0, got {g!r}")
+                              or not math.isfinite(g) or not 0 < g <= defaults.MAX_GAIN_BOUND):
+            raise ValueError(f"gain_bound must be a finite number in (0, "
+                             f"{defaults.MAX_GAIN_BOUND:g}], got {g!r}")
         m = self.margin
         if m is not None and (isinstance(m, bool) or not isinstance(m, int | float)
-                              or not math.isfinite(m) or not m > 0):
-            raise ValueError(f"margin must be a finite number > 0, got {m!r}")
+                              or not math.isfinite(m) or not 0 < m <= defaults.MAX_LMI_MARGIN):
+            raise ValueError(f"margin must be a finite number in (0, "
+                             f"{defaults.MAX_LMI_MARGIN:g}], got {m!r}")
         for name in ("samples", "vertex_limit", "cut_initial", "cut_add", "max_rounds",
                      "restarts", "max_iter", "stall", "screen"):
             v = getattr(self, name)
