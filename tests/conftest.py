@@ -11,6 +11,22 @@ from folmi import Controller, IntervalPlant
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
+# a small, cheap plant and controller as file texts (hardening and fuzz tests)
+SMALL_PLANT = """\
+name = "small"
+alpha = 0.8
+C = [[1.0, 0.0]]
+
+[A]
+lower = [[-2.0, 0.9], [-1.1, -3.0]]
+upper = [[-1.8, 1.0], [-1.0, -3.0]]
+
+[B]
+lower = [[0.0], [1.0]]
+upper = [[0.0], [1.2]]
+"""
+SMALL_CONTROLLER = "order = 1\nA_C = [[-2.0]]\nB_C = [[0.5]]\nC_C = [[0.3]]\nD_C = [[-0.5]]\n"
+
 
 def paper_plant(k: int) -> IntervalPlant:
     """Example k (1: eq. 41, α = 0.75; 2: eq. 42, α = 1.2) of the paper."""

@@ -18,26 +18,15 @@ import random
 import tomllib
 
 import pytest
+from conftest import SMALL_CONTROLLER, SMALL_PLANT
 
 from folmi.cli import main
 
 SEED = int(os.environ.get("FOLMI_FUZZ_SEED", "12"))
 CASES = 320
 
-PLANT = """\
-name = "fuzz"
-alpha = 0.8
-C = [[1.0, 0.0]]
-
-[A]
-lower = [[-2.0, 0.9], [-1.1, -3.0]]
-upper = [[-1.8, 1.0], [-1.0, -3.0]]
-
-[B]
-lower = [[0.0], [1.0]]
-upper = [[0.0], [1.2]]
-"""
-CTRL = "order = 1\nA_C = [[-2.0]]\nB_C = [[0.5]]\nC_C = [[0.3]]\nD_C = [[-0.5]]\n"
+PLANT = SMALL_PLANT.replace('"small"', '"fuzz"')
+CTRL = SMALL_CONTROLLER
 OPTIONS = ["--samples", "50", "--vertex-limit", "64", "--quiet"]
 
 HUGE_INT = "HUGE_INT_PLACEHOLDER"

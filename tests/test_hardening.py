@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, SMALL_CONTROLLER, SMALL_PLANT
 
 import folmi
 from folmi import Controller, IntervalMatrix, IntervalPlant
@@ -39,20 +39,8 @@ P = str(EXAMPLES / "paper-example-1.toml")
 K = str(EXAMPLES / "paper-table-1-nc1.toml")
 IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 
-SMALL = """\
-name = "small"
-alpha = 0.8
-C = [[1.0, 0.0]]
-
-[A]
-lower = [[-2.0, 0.9], [-1.1, -3.0]]
-upper = [[-1.8, 1.0], [-1.0, -3.0]]
-
-[B]
-lower = [[0.0], [1.0]]
-upper = [[0.0], [1.2]]
-"""
-CTRL = "order = 1\nA_C = [[-2.0]]\nB_C = [[0.5]]\nC_C = [[0.3]]\nD_C = [[-0.5]]\n"
+SMALL = SMALL_PLANT
+CTRL = SMALL_CONTROLLER
 FAST = ["--samples", "50"]
 
 

@@ -38,6 +38,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .defaults import SEARCH_VERTEX_LIMIT
 from .models import Controller, IntervalPlant, closed_loop_batch, iter_chunks
 
 __all__ = [
@@ -55,7 +56,8 @@ __all__ = [
 
 LOOPS = ("open", "closed", "plant", "controller", "sensitivity", "complementary")
 EIG_COND_MAX = 1e6  # eigenvector condition above which G(jω) is evaluated by linear solves
-VERTEX_LIMIT = 2**16  # largest number of vertices enumerated by members="vertices"
+VERTEX_LIMIT = SEARCH_VERTEX_LIMIT  # members="vertices": at most this many vertices
+
 POINTS_PER_DECADE = 60  # default frequency grid density
 PHASE_STEP = 0.3  # rad: the Nyquist grid is refined until arg and log|.| change less than this
 REFINE_ROUNDS = 40

@@ -365,7 +365,7 @@ def print_verification(v) -> None:
     elif c.kind == "partition-lmi":
         print(f"  certificate: partition-lmi, holds: {c.active_vertices} sub-boxes, one "
               f"rigorous vertex certificate each (branch and bound, {c.iterations} sub-boxes "
-              f"examined, {c.seconds:.2f} s; one common matrix failed: max eig "
+              f"examined, {fmt(c.seconds, '.2f')} s; one common matrix failed: max eig "
               f"{fmt(c.max_eig, '.3e')})")
     else:
         check = (f"rigorous: every rounding error bounded, shift <= {fmt(c.bound, '.1e')}"
@@ -373,7 +373,7 @@ def print_verification(v) -> None:
         print(f"  certificate: {c.kind}, {'holds' if c.holds else 'does not hold'}: "
               f"max eig {fmt(c.max_eig, '.3e')}, min eig P {fmt(c.min_eig_P, '.3e')} "
               f"({check}; {c.active_vertices} active vertices, {c.iterations} solves, "
-              f"solver {c.solver}, {c.seconds:.2f} s)")
+              f"solver {c.solver}, {fmt(c.seconds, '.2f')} s)")
         if not c.holds and c.note:
             print(f"    {c.note}")
     if v.counterexample:
