@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ..defaults import DESIGN_BRANCH_BUDGET
+from ..defaults import BRANCH_BUDGET, DESIGN_BRANCH_BUDGET
 from ..models import Controller, IntervalMatrix, IntervalPlant
 from ..stability import Verdict, verify
 from . import auto, iterative, paper, scaled, vertex  # noqa: F401  (they register themselves)
@@ -70,9 +70,9 @@ def evaluate_spec(plant: IntervalPlant, result: DesignResult, opts: DesignOption
     if c is None:
         return spec
     region = None
-    if opts.stability_margin or opts.decay:
+    if opts.stability_margin or opts.decay:  # the full branch-and-bound budget: a proof
         region = verify(plant, c, stability_margin=opts.stability_margin, decay=opts.decay,
-                        **_verify_kw(opts))
+                        **{**_verify_kw(opts), "budget": BRANCH_BUDGET})
     v = result.verification
     if opts.stability_margin:
         spec["stability_margin"] = {"requested": opts.stability_margin,
