@@ -107,9 +107,9 @@ def test_members(tmp_path):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--t-final", "0"], "--t-final: must be a finite number > 0"),
-        (["--t-final", "nan"], "--t-final: must be a finite number > 0"),
-        (["--t-final", "1", "--steps", "0"], "--steps: must be an integer >= 1"),
+        (["--t-final", "0"], "--t-final: must be > 0"),
+        (["--t-final", "nan"], "--t-final: must be finite"),
+        (["--t-final", "1", "--steps", "0"], "--steps: must be >= 1"),
         (["--t-final", "1", "--x0", "1,2"], "--x0: needs 3 (plant) or 3"),
         (["--t-final", "1", "--x0", "1,a,2"], "--x0: expected comma-separated numbers"),
         (["--t-final", "1", "--x0", "1,inf,2"], "--x0: non-finite"),

@@ -869,3 +869,25 @@ def test_certificate_without_a_shift_bound_prints(capsys):
     v.certificate = dataclasses.replace(v.certificate, rigorous=True, bound=None, seconds=None)
     common.print_verification(v)
     assert "shift <= n/a" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args,option", [
+    (["simulate", "P", "K", "--t-final", "5", "--x0=1e308,1e308,1e308", "--csv", "OUT"],
+     "--x0"),
+    (["simulate", "P", "K", "--t-final", "5", "--member", "worst", "--seed", "-1", "--csv",
+      "OUT"], "--seed"),
+    (["simulate", "P", "K", "--t-final", "5", "--steps", "1000000000", "--csv", "OUT"],
+     "--steps"),
+    (["plot", "eigenvalues", "P", "--dpi", "100000", "-o", "OUT.png"], "--dpi"),
+    (["plot", "response", "P", "K", "--steps", "1000000000", "-o", "OUT.png"], "--steps"),
+])
+def test_simulate_and_plot_options_refused(tmp_path, capsys, args, option):
+    out = tmp_path / "out"
+    full = [str(EXAMPLES / "paper-example-1.toml") if a == "P" else
+            str(EXAMPLES / "paper-table-1-nc0.toml") if a == "K" else
+            str(out) + (".png" if a == "OUT.png" else "") if a in ("OUT", "OUT.png") else a
+            for a in args]
+    code = main(full)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and option in err[0]
+    assert not out.exists() and not (tmp_path / "out.png").exists()

@@ -12,15 +12,28 @@ import numpy as np
 from ..defaults import FIGURE_FORMATS
 from ..defaults import SEARCH_VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
-from .common import check_output
+from .common import (
+    check_output,
+    dpi_float,
+    figure_samples_int,
+    int_option,
+    positive_float,
+    samples_int,
+    seed_int,
+    steps_int,
+)
+
+search_vertex_int = int_option(1, DEFAULT_VERTEX_LIMIT)
 
 
 def _add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, metavar="FILE",
                    help="figure file; .png, .svg or .pdf")
     p.add_argument("--title", help="figure title")
-    p.add_argument("--dpi", type=float, default=150, help="resolution of PNG files (default 150)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random members (default 0)")
+    p.add_argument("--dpi", type=dpi_float, default=150,
+                   help="resolution of PNG files (default 150)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of the random members (default 0)")
 
 
 def register(sub) -> None:
@@ -31,9 +44,9 @@ def register(sub) -> None:
     e.add_argument("plant", help="plant file (.toml or .json)")
     e.add_argument("controller", nargs="?", help="controller file (optional: open loop only)")
     _add_output_options(e)
-    e.add_argument("--samples", type=int, default=200,
+    e.add_argument("--samples", type=figure_samples_int, default=200,
                    help="random interior members besides the vertices (default 200)")
-    e.add_argument("--vertex-limit", type=int, default=DEFAULT_VERTEX_LIMIT,
+    e.add_argument("--vertex-limit", type=search_vertex_int, default=DEFAULT_VERTEX_LIMIT,
                    help=f"include the vertices up to this many (default {DEFAULT_VERTEX_LIMIT})")
     e.add_argument("--no-open-loop", action="store_true",
                    help="closed-loop eigenvalues only (needs a controller)")
@@ -46,8 +59,8 @@ def register(sub) -> None:
     r.add_argument("--member", choices=["nominal", "worst"], default="nominal",
                    help="nominal plant, or the worst member found by verification per "
                         "controller (default nominal)")
-    r.add_argument("--t-final", type=float, default=10.0, help="end time (default 10)")
-    r.add_argument("--steps", type=int, default=2000, help="time steps (default 2000)")
+    r.add_argument("--t-final", type=positive_float, default=10.0, help="end time (default 10)")
+    r.add_argument("--steps", type=steps_int, default=2000, help="time steps (default 2000)")
     r.add_argument("--x0", help="initial plant state, comma-separated (default all ones; "
                                 "write --x0=-1,0,2 if it starts with a minus); controller "
                                 "states start at 0")
@@ -55,7 +68,7 @@ def register(sub) -> None:
     r.add_argument("--states", choices=["plant", "all"], default="plant",
                    help="plot the plant states only, or also the controller states")
     r.add_argument("--labels", help="legend names of the controllers, comma-separated")
-    r.add_argument("--samples", type=int, default=2000,
+    r.add_argument("--samples", type=samples_int, default=2000,
                    help="random members searched for --member worst (default 2000)")
     r.set_defaults(func=run_response)
 
@@ -72,8 +85,9 @@ def register(sub) -> None:
     b.add_argument("--omega", metavar="LO,HI",
                    help="frequency range in rad per time unit (default: two decades beyond "
                         "the mode frequencies)")
-    b.add_argument("--points", type=int, default=60, help="points per decade (default 60)")
-    b.add_argument("--vertex-limit", type=int, default=4096,
+    b.add_argument("--points", type=int_option(1, 10_000), default=60,
+                   help="points per decade (default 60)")
+    b.add_argument("--vertex-limit", type=search_vertex_int, default=4096,
                    help="largest number of vertices for --members vertices (default 4096)")
     b.set_defaults(func=run_bode, samples=0)
 

@@ -12,7 +12,7 @@ import argparse
 import math
 
 from ..io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
-from .common import check_output
+from .common import check_output, int_option, positive_float
 
 # as in folmi.realization (not imported here: python-control loads on first use)
 METHODS = ("oustaloup", "oustaloup-refined", "matsuda", "grunwald-letnikov")
@@ -39,15 +39,15 @@ def register(sub) -> None:
                    help="C identifier prefix in the header (default folmi_ctrl)")
     p.add_argument("--band", metavar="LO,HI", help="approximation band in rad per time unit "
                    "(default: two decades beyond the closed-loop mode frequencies)")
-    p.add_argument("--order", type=int, default=DEFAULT_ORDER, metavar="N",
+    p.add_argument("--order", type=int_option(1, 64), default=DEFAULT_ORDER, metavar="N",
                    help=f"2N+1 poles per controller state (default {DEFAULT_ORDER})")
-    p.add_argument("--dt", type=float, metavar="DT", help="sampling time: required for "
+    p.add_argument("--dt", type=positive_float, metavar="DT", help="sampling time: required for "
                    "grunwald-letnikov; for the other methods the header then also gets the "
                    "Tustin discretisation")
     mem = p.add_mutually_exclusive_group()
-    mem.add_argument("--memory", type=float, metavar="T",
+    mem.add_argument("--memory", type=positive_float, metavar="T",
                      help="grunwald-letnikov memory length in time units")
-    mem.add_argument("--memory-steps", type=int, metavar="L",
+    mem.add_argument("--memory-steps", type=int_option(1, 10**6), metavar="L",
                      help=f"grunwald-letnikov memory in samples (default {DEFAULT_MEMORY_STEPS})")
     p.add_argument("--check", default="vertices", metavar="M",
                    help="members on which the realised loop is checked by the Nyquist "

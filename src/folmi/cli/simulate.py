@@ -14,7 +14,7 @@ import numpy as np
 
 from ..io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
 from ..models import Controller, IntervalPlant
-from .common import check_output
+from .common import check_output, positive_float, samples_int, seed_int, steps_int
 
 METHODS = ("auto", "exact", "trapezoid", "trapezoid-direct")  # folmi.simulation.METHODS
 DEFAULT_STEPS = 1000
@@ -30,10 +30,11 @@ def register(sub) -> None:
     )
     p.add_argument("plant", help="plant file (.toml or .json)")
     p.add_argument("controller", help="controller file (.toml or .json)")
-    p.add_argument("--t-final", type=float, required=True, metavar="T", help="final time > 0")
+    p.add_argument("--t-final", type=positive_float, required=True, metavar="T",
+                   help="final time > 0")
     p.add_argument(
         "--steps",
-        type=int,
+        type=steps_int,
         default=None,
         metavar="N",
         help=f"time steps on [0, T], N+1 points (default {DEFAULT_STEPS}; T/dt for a "
@@ -68,11 +69,11 @@ def register(sub) -> None:
     p.add_argument("--json", metavar="OUT", help="write a machine-readable summary to OUT")
     p.add_argument(
         "--samples",
-        type=int,
+        type=samples_int,
         default=DEFAULT_SAMPLES,
         help=f"random members searched by --member worst (default {DEFAULT_SAMPLES})",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed for --member worst (default 0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed for --member worst (default 0)")
     p.add_argument(
         "--controller-realization",
         metavar="FILE",
@@ -138,6 +139,15 @@ def resolve_member(
     )
 
 
+def _check_finite(res) -> None:
+    """Refuse (exit 2, nothing written) a trajectory that overflowed double precision."""
+    for name, arr in (("states", res.states), ("outputs", res.outputs)):
+        if not np.all(np.isfinite(np.asarray(arr, dtype=float))):
+            raise InputError("--x0/--dx0/controller", "", f"the trajectory's {name} overflow "
+                             "double precision (inf or NaN); rescale the initial state or "
+                             "the model")
+
+
 def csv_text(res) -> str:
     """Header row t, state labels, output labels; then one row per time point (%.17g)."""
     x = np.asarray(res.states).reshape(res.nstates, -1)
@@ -150,6 +160,9 @@ def csv_text(res) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    import warnings
+
+    warnings.simplefilter("ignore", RuntimeWarning)  # overflow is checked and reported once
     if not math.isfinite(args.t_final) or args.t_final <= 0:
         raise InputError("--t-final", "", f"must be a finite number > 0, got {args.t_final}")
     if args.steps is not None and args.steps < 1:
@@ -196,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise InputError("simulate", "", str(exc)) from None
     x = np.asarray(res.states).reshape(res.nstates, -1)
+    _check_finite(res)
     text = csv_text(res)
     summary = _summary(plant, ctrl, res, member, A, B, args, dx0)
     write_text_atomic(args.csv, text)
@@ -313,6 +327,7 @@ def run_realized(args: argparse.Namespace) -> int:
     dev_u = float(np.max(np.abs(ur - ui)))
     dev_scheme = float(np.max(np.abs(xs[:n] - xi[:n])))
     dev_same = float(np.max(np.abs(xr[:n] - xs[:n])))
+    _check_finite(res)
     text = csv_text(res)
     summary = _summary(plant, ctrl, res, member, A, B, args, None)
     summary["simulation"]["steps"] = steps
