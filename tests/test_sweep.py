@@ -300,8 +300,8 @@ def test_sweep_on_dask_scheduler_and_worker_commands(tmp_path):
     (["--task", "margin"], "--controller: required for --task margin"),
     (["--controller", NC0], "--controller: only for --task verify or margin"),
     (["--task", "verify", "--controller", NC0, "--orders", "1"], "--orders: does not apply"),
-    (["--samples", "-1"], "--samples: must be an integer >= 0"),
-    (["--workers", "0"], "--workers: must be an integer >= 1"),
+    (["--samples", "-1"], "--samples: must be >= 0"),
+    (["--workers", "0"], "--workers: must be >= 1"),
     (["--scheduler", "tcp://nohost"], "--scheduler: expected tcp://HOST:PORT"),
     (["--out", "no/such/folder/x.csv"], "--out: folder 'no/such/folder' does not exist"),
     (["--out", "results.txt"], "--out: unknown file type '.txt'"),
@@ -329,7 +329,8 @@ def test_unwritable_out(tmp_path, capsys):
     try:  # root may write in ro/; nobody creates files in /sys
         where = ro if not os.access(ro, os.W_OK) else Path("/sys")
         assert main(["sweep", EX1, "--out", str(where / "x.csv")]) == 2
-        assert "--out: cannot write in" in capsys.readouterr().err
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--out" in err[0] and "/sys" in err[0]
         assert not (where / "x.csv").exists()
     finally:
         ro.chmod(0o700)

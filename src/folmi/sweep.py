@@ -21,7 +21,6 @@ import math
 import os
 import socket
 import sys
-import tempfile
 import time
 import types
 import uuid
@@ -59,7 +58,6 @@ __all__ = [
     "parse_orders",
     "parse_values",
     "read_results",
-    "replace_atomic",
     "row_key",
     "choose_axes",
     "plot_sweep",
@@ -175,20 +173,11 @@ def check_out(path: str | os.PathLike, option: str = "--out",
     if p.suffix.lower() not in formats:
         raise InputError(option, "", f"unknown file type {p.suffix or '(none)'!r} (use "
                          f"{' or '.join(formats)})")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(option, "", f"folder {str(parent)!r} does not exist")
-    if p.is_dir():
-        raise InputError(option, "", f"{str(p)!r} is a folder")
-    try:  # the writers replace the file by a temporary file of the same folder
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".check", dir=parent)
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as exc:
-        raise InputError(option, "", f"cannot write in {str(parent)!r} "
-                         f"({exc.strerror or exc})") from None
-    if p.exists() and not os.access(p, os.W_OK):
-        raise InputError(option, "", f"{str(p)!r} is not writable")
+    from .io import output_problem
+
+    problem = output_problem(p)  # the one check of output targets
+    if problem:
+        raise InputError(option, "", problem)
     if p.suffix.lower() == ".parquet":
         import importlib.util
 
@@ -588,25 +577,13 @@ class _Writer:
         if not self.parquet:
             write_text_atomic(self.path, _csv_text(rows))
             return
-        replace_atomic(self.path, lambda tmp: _frame(rows).to_parquet(tmp, index=False))
+        import io as _io
 
+        from .io import write_bytes_atomic
 
-def replace_atomic(path: str | os.PathLike, write: Callable[[str], Any]) -> None:
-    """``write(tmp)`` to a temporary file beside ``path``, then rename it to ``path``; the
-    file gets the permissions of a plain open() (0666 less the umask)."""
-    p = Path(path)
-    directory = p.parent if str(p.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=p.suffix, dir=directory)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o666 & ~umask)
-        write(tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        buf = _io.BytesIO()
+        _frame(rows).to_parquet(buf, index=False)
+        write_bytes_atomic(self.path, buf.getvalue())
 
 
 class _Progress:

@@ -14,6 +14,7 @@ from collections import Counter
 from ..defaults import SAMPLES, SEED, VERTEX_LIMIT
 from ..io import InputError, write_json_atomic
 from ..sweep import AXES, ERROR_EXIT, TASKS, check_out, require_dask
+from .common import dpi_float, int_option, samples_int, seed_int, vertex_limit_int
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 LETTERS = {"certified": "C", "violated": "V", "inconclusive": "I", "none": "-", "error": "E"}
@@ -42,13 +43,13 @@ def register(sub) -> None:
                    help="keep the rows already in --out (same inputs) and run only the others")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="an existing Dask scheduler, tcp://HOST:PORT (default: a local cluster)")
-    p.add_argument("--workers", type=int,
+    p.add_argument("--workers", type=int_option(1, 1024),
                    help="worker processes of the local cluster (default: one per core)")
-    p.add_argument("--samples", type=int, default=SAMPLES,
+    p.add_argument("--samples", type=samples_int, default=SAMPLES,
                    help=f"random interior members checked per task (default {SAMPLES})")
-    p.add_argument("--seed", type=int, default=SEED,
+    p.add_argument("--seed", type=seed_int, default=SEED,
                    help=f"seed of the random members (default {SEED})")
-    p.add_argument("--vertex-limit", type=int, default=VERTEX_LIMIT,
+    p.add_argument("--vertex-limit", type=vertex_limit_int, default=VERTEX_LIMIT,
                    help=f"enumerate vertices up to this many (default {VERTEX_LIMIT})")
     p.add_argument("--json", metavar="OUT", help="write a summary of the run to OUT (.json)")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
@@ -185,12 +186,14 @@ def register_plot(what) -> None:
                                              "varies of scale, alpha, plant, method)")
     s.add_argument("--y", choices=AXES, help="input on the y axis (default: the next one)")
     s.add_argument("--title", help="figure title")
-    s.add_argument("--dpi", type=float, default=150, help="resolution of PNG files (default 150)")
+    s.add_argument("--dpi", type=dpi_float, default=150,
+                   help="resolution of PNG files (default 150)")
     s.set_defaults(func=run_plot)
 
 
 def run_plot(args) -> int:
-    from ..sweep import choose_axes, plot_sweep, read_results, replace_atomic
+    from ..plotting import save_figure
+    from ..sweep import choose_axes, plot_sweep, read_results
 
     path = check_out(args.output, "--output", FIGURE_TYPES)
     if not math.isfinite(args.dpi) or args.dpi <= 0:
@@ -201,8 +204,7 @@ def run_plot(args) -> int:
     df = read_results(args.results)
     x, y, facets = choose_axes(df, args.x, args.y)
     fig = plot_sweep(df, x, y, title=args.title)
-    replace_atomic(path, lambda tmp: fig.savefig(tmp, format=path.suffix[1:].lower(),
-                                                 dpi=args.dpi))
+    save_figure(fig, path, dpi=args.dpi)  # the one atomic writer
     panels = sum(ax.get_visible() for ax in fig.axes)
     print(f"folmi plot sweep: {len(df)} rows; x {x}, y {y}, {panels} "
           f"panel{'s' * (panels != 1)} ({', '.join(facets)}); wrote {args.output}")
