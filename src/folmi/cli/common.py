@@ -339,6 +339,21 @@ def format_matrix(M: np.ndarray, spec: str = ".4g") -> str:
     return "; ".join(rows)
 
 
+def format_block(name: str, M: np.ndarray, indent: str = "    ", spec: str = ".4g") -> list[str]:
+    """A matrix as aligned rows: 'name = [ a  b ]' then '       [ c  d ]'; any size."""
+    M = np.atleast_2d(M)
+    if M.size == 0:
+        return [f"{indent}{name} = -"]
+    cells = [[format(float(x), spec) for x in row] for row in M]
+    width = max(len(c) for row in cells for c in row)
+    lead = f"{indent}{name} = "
+    out = []
+    for i, row in enumerate(cells):
+        body = "  ".join(c.rjust(width) for c in row)
+        out.append((lead if i == 0 else " " * len(lead)) + f"[ {body} ]")
+    return out
+
+
 def describe_plant(plant: IntervalPlant) -> str:
     k = plant.uncertain_entries
     count = f"2^{k} = {2**k}" if k <= 64 else f"2^{k}"

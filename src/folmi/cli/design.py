@@ -19,6 +19,7 @@ from .common import (
     design_exit_code,
     float_option,
     fmt,
+    format_block,
     format_matrix,
     print_verification,
     result_json,
@@ -115,9 +116,11 @@ def print_result(r: DesignResult) -> None:
                   f"{a.seconds:>9.2f}")
     c = r.controller
     if c is not None:
-        print(f"  {'n_c':<5}{'A_C':<28}{'B_C':<20}{'C_C':<22}D_C")
-        print(f"  {c.order:<5}{format_matrix(c.A_C):<28}{format_matrix(c.B_C):<20}"
-              f"{format_matrix(c.C_C):<22}{format_matrix(c.D_C)}")
+        print(f"  controller (n_c = {c.order}):")
+        names = ("A_C", "B_C", "C_C", "D_C") if c.order else ("D_C",)
+        for name in names:
+            for line in format_block(name, getattr(c, name)):
+                print(line)
     if r.reduced_controller is not None:
         red = r.reduced_controller
         print(f"  reduced: an equivalent controller of order {red.order}, "

@@ -176,17 +176,19 @@ def uncertainty_blocks(M: np.ndarray, Y, alpha: float, published: bool = False):
     return Mx, cp.bmat([[Y, Z], [Z, Y]])
 
 
-def norm_bound_lmi(L0, Mx: np.ndarray, Y, Lam):
+def norm_bound_lmi(L0, Mx: np.ndarray, Y, Lam, gram: np.ndarray | None = None):
     """[[L0 + M̂ Λ M̂ᵀ, Ŷᵀ], [Ŷ, −Λ]] (Lemma 4 with a multiplier Λ ≻ 0 commuting with F̂).
 
     Sym(M̂ F̂ Ŷ) ≼ M̂ Λ M̂ᵀ + Ŷᵀ Λ⁻¹ Ŷ, so ≺ 0 implies the sector LMI for every |δ| <= 1
     (eq. 22 / 32 with Λ = ηI).  ``Lam``: a scalar η (Λ = ηI, the paper's; then Ŷ may be
     any factor with the same ŶᵀŶ, e.g. the compressed R̃), a vector (diagonal Λ) or a
-    matrix; numpy or CVXPY.
+    matrix; numpy or CVXPY.  ``gram``: M̂ M̂ᵀ when known in closed form (I₂ ⊗ M Mᵀ for a
+    rotation Θ), used with a scalar η.
     """
     numpy = _is_numpy(L0) and _is_numpy(Y) and _is_numpy(Lam)
-    if getattr(Lam, "ndim", np.ndim(Lam)) == 0:  # Λ = ηI
-        top, bottom = L0 + Lam * (Mx @ Mx.T), -Lam * np.eye(Y.shape[0])
+    if getattr(Lam, "ndim", np.ndim(Lam)) == 0:  # Λ = ηI; ``gram`` = M̂ M̂ᵀ if known exactly
+        G = Mx @ Mx.T if gram is None else gram
+        top, bottom = L0 + Lam * G, -Lam * np.eye(Y.shape[0])
     else:
         if numpy:
             Lam = np.diag(Lam) if np.ndim(Lam) == 1 else np.asarray(Lam)

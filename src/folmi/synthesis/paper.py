@@ -33,6 +33,7 @@ from ..lmi import (
     LyapunovBlock,
     block_diag_expr,
     check_solver,
+    eye_kron,
     max_eig,
     min_eig,
     norm_bound_lmi,
@@ -140,7 +141,8 @@ class PaperLMI:
         if R is None:
             return L0  # Corollary 1
         Mx, Y = uncertainty_blocks(self.M, R, self.alpha, published=True)
-        return norm_bound_lmi(L0, Mx, Y, self.eta)
+        MMt = self.M @ self.M.T  # Θ is a rotation: (Θᵀ ⊗ M)(Θᵀ ⊗ M)ᵀ = I₂ ⊗ M Mᵀ exactly
+        return norm_bound_lmi(L0, Mx, Y, self.eta, eye_kron(MMt, self.alpha))
 
     def positivity(self) -> list:
         return [self.S.pos] + ([self.Cb.pos] if self.Cb else [])
