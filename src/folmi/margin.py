@@ -315,7 +315,8 @@ def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
 
 
 def certify_partition(plant: IntervalPlant, controller: Controller, solver: str = SOLVER,
-                      deadline: float = np.inf, max_nodes: int = 10_000, decay: float = 0.0):
+                      deadline: float = np.inf, max_nodes: int = 10_000, decay: float = 0.0,
+                      progress: bool = False):
     """Branch and bound: cover the box by sub-boxes that each have a rigorous certificate.
 
     Returns (Partition, nodes, unstable member (A, B) or None).  A sub-box whose vertex is
@@ -328,12 +329,23 @@ def certify_partition(plant: IntervalPlant, controller: Controller, solver: str 
     root: dict = {}
     stack = [(root, plant.A.lower.copy(), plant.A.upper.copy(), plant.B.lower.copy(),
               plant.B.upper.copy(), 1.0, None)]
+    from .progress import bar
+
+    with bar(None, "branch and bound (sub-boxes)", progress) as shown:
+        return _branch(plant, controller, solver, deadline, max_nodes, decay, entries, root,
+                       stack, shown)
+
+
+def _branch(plant, controller, solver, deadline, max_nodes, decay, entries, root, stack,
+            shown):
     nodes, leaves, covered = 0, 0, 0.0
     while stack:
         if time.perf_counter() > deadline or nodes >= max_nodes:
             return Partition(root, leaves, covered, False), nodes, None
         node, loA, hiA, loB, hiB, vol, hint = stack.pop()
         nodes += 1
+        shown.update()
+        shown.set_postfix_str(f"{leaves} certified, {100 * covered:.1f}% of the box")
         sub = _sub_plant(plant, loA, hiA, loB, hiB)
         ok, X, bad = _certify_box(sub, controller, solver, hint, decay)
         if bad is not None:

@@ -60,7 +60,7 @@ import scipy.special as sps
 from numpy.typing import ArrayLike
 from pymittagleffler import mittag_leffler
 
-from . import validate
+from . import defaults, validate
 from .models import Controller, IntervalPlant, closed_loop
 
 __all__ = [
@@ -70,6 +70,7 @@ __all__ = [
     "SimulationResult",
     "choose_ml_route",
     "mittag_leffler_matrix",
+    "resolve_member",
     "simulate",
     "simulate_closed_loop",
     "trapezoid_weights",
@@ -838,6 +839,8 @@ def simulate_closed_loop(
     method: str = "auto",
     ml_route: str = "auto",
     controller_alpha: float | None = None,
+    samples: int = defaults.SAMPLES,
+    seed: int | None = defaults.SEED,
 ) -> SimulationResult:
     """Closed loop of a plant member with the controller (eq. 18-20), u = +K y.
 
@@ -847,8 +850,13 @@ def simulate_closed_loop(
     with the plant's α), a discrete one (a sampled-data loop: the controller samples y at
     the grid points and holds u in between, so the grid step must equal its ``dt``), or a
     :class:`folmi.realization.Realization` (its ``system``).
-    member: ``"nominal"`` (A0, B0) or a tuple (A (n, n), B (n, l)).  x0: plant-sized (n,)
-    (controller state starts at 0) or full (n + n_c,); dx0 likewise (states of order > 1).
+    member: the same syntax as ``folmi simulate --member`` (parsed by
+    :func:`resolve_member`): ``"nominal"`` (A0, B0), ``"vertex:I"``, ``"sample:SEED"``,
+    ``"worst"`` (the worst member :func:`folmi.verify` finds with ``samples`` random members
+    and ``seed``; the defaults are the CLI's), or a tuple (A (n, n), B (n, l)); the result's
+    ``info["member"]`` names it.  x0: default (as in the CLI) ones for the plant states and
+    zeros for the controller states; plant-sized (n,) (controller state starts at 0) or
+    full (n + n_c,); dx0 likewise (states of order > 1, default 0).
     w: optional disturbance added to the plant input, u = C_C x_c + D_C y + w (same forms
     as ``u`` in :func:`simulate`; continuous controllers only).  States are labelled
     x1..xn, then xc1.. (fractional controller) or xr1.. (realisation states); outputs y1..ym
@@ -860,18 +868,8 @@ def simulate_closed_loop(
     if isinstance(stem, tuple):  # Grünwald-Letnikov recursion: its states are x_c
         gl, stem = stem, "xc"
     n, nc, l = plant.n, Ak.shape[0], plant.l
-    if isinstance(member, str):
-        if member != "nominal":
-            raise ValueError(f"member must be 'nominal' or a tuple (A, B), got {member!r}")
-        Am, Bm = plant.nominal()
-    else:
-        try:
-            Am, Bm = member
-        except (TypeError, ValueError):
-            raise ValueError("member must be 'nominal' or a tuple (A, B)") from None
-        Am = _matrix(Am, "member A", rows=n, cols=n)
-        Bm = _matrix(Bm, "member B", rows=n, cols=l)
-    x0 = _full_state(x0, "x0", n, nc)
+    Am, Bm, member_label = resolve_member(plant, controller, member, samples, seed)
+    x0 = _full_state(np.ones(n) if x0 is None else x0, "x0", n, nc)
     dx0 = None if dx0 is None else _full_state(dx0, "dx0", n, nc)
     labels = [f"x{i + 1}" for i in range(n)] + [f"{stem}{i + 1}" for i in range(nc)]
     K = np.hstack([Dk @ plant.C, Ck])  # u = D_k C x + C_k x_k
@@ -882,8 +880,7 @@ def simulate_closed_loop(
                                     t, x0, dx0, method)
         uctl = x @ K.T
         y = x[:, :n] @ plant.C.T
-        info.update(member="nominal" if isinstance(member, str) else "given",
-                    controller="discrete", controller_dt=dt)
+        info.update(member=member_label, controller="discrete", controller_dt=dt)
         return _result(tt, x, y, uctl, plant.alpha, info, labels,
                        [f"y{i + 1}" for i in range(plant.m)], [f"u{i + 1}" for i in range(l)],
                        plant.name or "closed loop")
@@ -914,7 +911,7 @@ def simulate_closed_loop(
     uctl = x @ K.T
     if w is not None:
         uctl = uctl + res.inputs.reshape(l, -1).T
-    info = dict(res.info, member="nominal" if isinstance(member, str) else "given",
+    info = dict(res.info, member=member_label,
                 controller="fractional" if isinstance(controller, Controller)
                 else "integer-order")
     return _result(
@@ -929,6 +926,77 @@ def simulate_closed_loop(
         [f"u{i + 1}" for i in range(l)],
         res.sysname,
     )
+
+
+MEMBER_SYNTAX = "nominal, vertex:I, worst or sample:SEED (or, from Python, a tuple (A, B))"
+
+
+def resolve_member(
+    plant: IntervalPlant,
+    controller: Any = None,
+    member: str | tuple[ArrayLike, ArrayLike] = "nominal",
+    samples: int = defaults.SAMPLES,
+    seed: int | None = defaults.SEED,
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """(A, B, label) of the plant member named by ``member``: the one parser of the member
+    syntax, used by :func:`simulate_closed_loop`, ``folmi simulate --member`` and
+    :func:`folmi.plot_response`.
+
+    ``"nominal"`` (A0, B0), label ``nominal``; ``"vertex:I"`` (vertex I of the box),
+    ``vertex I``; ``"sample:SEED"`` (one uniform random member, ``plant.sample(1, SEED)``),
+    ``sample (seed SEED)``; ``"worst"``: the member with the smallest Matignon margin that
+    ``folmi.verify(plant, controller, samples=samples, seed=seed)`` finds (a
+    :class:`Controller`, or an object with a ``.controller``, e.g. a realisation),
+    ``worst: KIND (margin M)``; a tuple (A (n, n), B (n, l)), ``given``.  ValueError
+    otherwise.
+    """
+    n, l = plant.n, plant.l
+    if not isinstance(member, str):
+        try:
+            A, B = member
+        except (TypeError, ValueError):
+            raise ValueError(f"member must be {MEMBER_SYNTAX}") from None
+        return (_matrix(A, "member A", rows=n, cols=n), _matrix(B, "member B", rows=n, cols=l),
+                "given")
+    kind, _, arg = member.partition(":")
+    if kind == "nominal" and not arg:
+        A, B = plant.nominal()
+        return A, B, "nominal"
+    if kind == "vertex" and arg:
+        try:
+            index = int(arg)
+        except ValueError:
+            raise ValueError(f"vertex index must be an integer: {member!r}") from None
+        try:
+            A, B = plant.vertex(index)
+        except IndexError as exc:
+            raise ValueError(str(exc)) from None
+        return A, B, f"vertex {index}"
+    if kind == "sample" and arg:
+        try:
+            s = int(arg)
+        except ValueError:
+            raise ValueError(f"sample seed must be an integer: {member!r}") from None
+        if s < 0:
+            raise ValueError(f"sample seed must be >= 0, got {s}")
+        As, Bs = plant.sample(1, seed=s)
+        return As[0], Bs[0], f"sample (seed {s})"
+    if kind == "worst" and not arg:
+        from .stability import verify
+
+        ctrl = controller if isinstance(controller, Controller) else getattr(
+            controller, "controller", None)
+        if not isinstance(ctrl, Controller):
+            raise ValueError("member 'worst' needs a folmi Controller (or a realisation of "
+                             "one) to verify")
+        v = verify(plant, ctrl, samples=samples, seed=seed, certificate=False)
+        if v.worst_member is None:
+            A, B = plant.nominal()
+            return A, B, "nominal (verification found no worse member)"
+        A, B = v.worst_member
+        return (np.asarray(A, dtype=float), np.asarray(B, dtype=float),
+                f"worst: {v.worst_kind} (margin {v.worst_margin:.4g})")
+    raise ValueError(f"member must be {MEMBER_SYNTAX}, got {member!r}")
 
 
 def _sampled_loop(plant, A, B, ctrl, gl, dt, t_final, steps, t, x0, dx0, method):

@@ -155,7 +155,7 @@ def _solvers(solver: str) -> list[str]:
 
 def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
              budget: float = 0.0, decay: float = 0.0, source=None,
-             order=None) -> Certificate:
+             order=None, progress: bool = False) -> Certificate:
     """The first certificate (per solver, then the fallbacks) that survives the rigorous
     re-check; else, with a ``budget`` (seconds) and enumerable vertices, a partition of the
     box with one certificate per sub-box (branch and bound); else the last attempt."""
@@ -165,7 +165,8 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
     from .margin import certify_partition
 
     t0 = time.perf_counter()
-    part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget, decay=decay)
+    part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget, decay=decay,
+                                         progress=progress)
     if part.complete:
         return Certificate("partition-lmi", True, cert.max_eig, None, None, solver, "",
                            nodes, part.leaves, time.perf_counter() - t0 + cert.seconds,
@@ -244,6 +245,7 @@ def verify(
     budget: float = BRANCH_BUDGET,
     stability_margin: float = 0.0,
     decay: float = 0.0,
+    progress: bool = False,
 ) -> Verification:
     """Robust stability of the interval closed loop (eq. 19-20), or of the open-loop plant.
 
@@ -311,7 +313,11 @@ def verify(
 
         source = VertexSource(plant, controller, decay)
         best_v: list = []
+        from .progress import bar
+
+        chunks = bar(-(-source.count // source.chunk), "vertices (chunks of 16,384)", progress)
         for idx in source.chunks():
+            chunks.update()
             Av_c, Bv_c = source.members(idx)
             Acl_c = closed_loop_batch(Av_c, Bv_c, C, controller)
             modes(Acl_c)
@@ -319,6 +325,7 @@ def verify(
             for i in np.argsort(mv)[:CONFIRM]:
                 best_v.append((float(mv[i]), f"vertex {int(idx[i])}", Av_c[i], Bv_c[i]))
             best_v = sorted(best_v, key=lambda c: c[0])[:CONFIRM]
+        chunks.close()
         worst_v = best_v[0][0]
         candidates.extend(best_v)
         worst_order = np.array([int(c[1].split()[1]) for c in best_v])
@@ -357,7 +364,7 @@ def verify(
     cert = None
     if bad is None and certificate:
         cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget, decay,
-                        source, worst_order)
+                        source, worst_order, progress)
         if not cert.holds:  # rounding may hide an unstable member: check the worst exactly
             rest = [c for c in candidates if c[0] >= NEAR]
             bad, und2 = _confirm(plant, controller, rest, decay) if rest else (None, None)

@@ -31,7 +31,8 @@ def run(args) -> int:
     plant = load_plant(args.plant)
     check_verify_budget(plant, [0], args.samples, args.vertex_limit)
     v = verify(plant, None, samples=args.samples, seed=args.seed,
-               vertex_limit=args.vertex_limit, solver=args.solver)
+               vertex_limit=args.vertex_limit, solver=args.solver,
+               progress=not args.quiet)
     print(f"folmi analyze: {show(args.plant)} (open loop)")
     print("  " + describe_plant(plant))
     print_verification(v)

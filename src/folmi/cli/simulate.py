@@ -1,7 +1,8 @@
 """``folmi simulate PLANT CONTROLLER``: closed-loop time response written as CSV (and JSON).
 
-CSV columns: t, the plant states x1..xn, the controller states xc1..xc_nc, the outputs
-y1..ym; one header row.  Nothing is written when an input is bad (exit 2).
+CSV columns (with ``--csv``): t, the plant states x1..xn, the controller states xc1..xc_nc,
+the outputs y1..ym, the control inputs u1..ul; one header row.  Without ``--csv`` only the
+summary is printed.  Nothing is written when an input is bad (exit 2).
 """
 
 from __future__ import annotations
@@ -9,16 +10,19 @@ from __future__ import annotations
 import argparse
 import io as _io
 import math
+import re
 
 import numpy as np
 
+from .. import defaults
 from ..io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
-from ..models import Controller, IntervalPlant
-from .common import check_output, positive_float, samples_int, seed_int, steps_int
+from .common import check_outputs, float_list, positive_float, samples_int, seed_int, steps_int
 
 METHODS = ("auto", "exact", "trapezoid", "trapezoid-direct")  # folmi.simulation.METHODS
 DEFAULT_STEPS = 1000
-DEFAULT_SAMPLES = 10_000  # random members searched by --member worst
+DEFAULT_SAMPLES = defaults.SAMPLES  # random members searched by --member worst (as verify)
+VECTOR_HELP = ("numbers separated by commas or spaces: write --x0=-1,0,2 or --x0 \"-1 0 2\" "
+               "when the first is negative")
 
 
 def register(sub) -> None:
@@ -26,7 +30,8 @@ def register(sub) -> None:
         "simulate",
         help="closed-loop time response (CSV)",
         description="Time response of the closed loop of one plant member with the controller "
-        "(D^alpha x = A_cl x, Caputo).  Writes t, states (plant, then controller), outputs.",
+        "(D^alpha x = A_cl x, Caputo).  Prints a summary; --csv writes t, the states (plant, "
+        "then controller), the outputs y and the control inputs u.",
     )
     p.add_argument("plant", help="plant file (.toml or .json)")
     p.add_argument("controller", help="controller file (.toml or .json)")
@@ -43,13 +48,14 @@ def register(sub) -> None:
     p.add_argument(
         "--x0",
         metavar="V",
-        help="initial state, comma-separated: n plant values (controller state 0) "
-        "or n + n_c values (default: plant states 1, controller states 0)",
+        help="initial state: n plant values (controller states 0) or n + n_c values "
+        f"(default: plant states 1, controller states 0); {VECTOR_HELP}",
     )
     p.add_argument(
         "--dx0",
         metavar="V",
-        help="initial derivative x'(0) for 1 < alpha < 2, same sizes (default 0)",
+        help="initial derivative x'(0) for 1 < alpha < 2, same sizes and syntax as --x0 "
+        "(default 0)",
     )
     p.add_argument(
         "--member",
@@ -65,7 +71,8 @@ def register(sub) -> None:
         help="auto (default), exact (Mittag-Leffler), trapezoid (FFT product "
         "integration), trapezoid-direct (O(N^2), for checking)",
     )
-    p.add_argument("--csv", required=True, metavar="OUT", help="write the trajectory to OUT")
+    p.add_argument("--csv", metavar="OUT", help="write the trajectory to OUT (columns t, "
+                   "x1..xn, xc1.., y1..ym, u1..ul); without it only the summary is printed")
     p.add_argument("--json", metavar="OUT", help="write a machine-readable summary to OUT")
     p.add_argument(
         "--samples",
@@ -85,58 +92,29 @@ def register(sub) -> None:
 
 
 def parse_vector(text: str | None, option: str) -> np.ndarray | None:
-    """'1,-1,0.5' -> array([1., -1., 0.5]); None stays None; InputError when malformed."""
+    """'1,-1,0.5' or '1 -1 0.5' -> array([1., -1., 0.5]) (:func:`common.float_list`: finite,
+    bounded); None stays None; InputError when malformed."""
     if text is None:
         return None
-    parts = [s.strip() for s in text.split(",")]
+    parts = re.split(r"\s*,\s*|\s+", text.strip())
     try:
-        values = [float(s) for s in parts]
+        [float(v) for v in parts]
     except ValueError:
-        raise InputError(option, "", f"expected comma-separated numbers, got {text!r}") from None
-    if not all(math.isfinite(v) for v in values):
-        raise InputError(option, "", f"non-finite value (NaN or Inf) in {text!r}")
-    return np.array(values)
+        raise InputError(option, "", f"expected numbers separated by commas or spaces, got "
+                         f"{text!r}") from None
+    return float_list(",".join(parts), option)
 
 
-def resolve_member(
-    plant: IntervalPlant, controller: Controller, spec: str, samples: int, seed: int
-) -> tuple[np.ndarray, np.ndarray, str]:
-    """(A, B, description) of the plant member named by ``--member``."""
-    kind, _, arg = spec.partition(":")
-    if kind == "nominal" and not arg:
-        A, B = plant.nominal()
-        return A, B, "nominal"
-    if kind == "vertex" and arg:
-        try:
-            index = int(arg)
-        except ValueError:
-            raise InputError("--member", "", f"vertex index must be an integer: {spec!r}") from None
-        try:
-            A, B = plant.vertex(index)
-        except IndexError as exc:
-            raise InputError("--member", "", str(exc)) from None
-        return A, B, f"vertex {index}"
-    if kind == "sample" and arg:
-        try:
-            s = int(arg)
-        except ValueError:
-            raise InputError("--member", "", f"sample seed must be an integer: {spec!r}") from None
-        if s < 0:
-            raise InputError("--member", "", f"sample seed must be >= 0, got {s}")
-        As, Bs = plant.sample(1, seed=s)
-        return As[0], Bs[0], f"sample (seed {s})"
-    if kind == "worst" and not arg:
-        from ..stability import verify
+def resolve_member(plant, controller, spec: str, samples: int, seed: int
+                   ) -> tuple[np.ndarray, np.ndarray, str]:
+    """(A, B, label) of ``--member``: :func:`folmi.simulation.resolve_member` (the one
+    parser, shared with Python), its ValueError as an InputError naming --member."""
+    from ..simulation import resolve_member as resolve
 
-        v = verify(plant, controller, samples=samples, seed=seed, certificate=False)
-        if v.worst_member is None:
-            A, B = plant.nominal()
-            return A, B, "nominal (verification found no worse member)"
-        A, B = v.worst_member
-        return np.asarray(A), np.asarray(B), f"worst: {v.worst_kind} (margin {v.worst_margin:.4g})"
-    raise InputError(
-        "--member", "", f"expected nominal, vertex:I, worst or sample:SEED, got {spec!r}"
-    )
+    try:
+        return resolve(plant, controller, spec, samples, seed)
+    except ValueError as exc:
+        raise InputError("--member", "", str(exc)) from None
 
 
 def _check_finite(res) -> None:
@@ -148,12 +126,17 @@ def _check_finite(res) -> None:
                              "the model")
 
 
+def columns(res) -> list[str]:
+    return ["t", *res.state_labels, *res.output_labels, *res.input_labels]
+
+
 def csv_text(res) -> str:
-    """Header row t, state labels, output labels; then one row per time point (%.17g)."""
+    """Header row t, state, output and input labels; one row per time point (%.17g)."""
     x = np.asarray(res.states).reshape(res.nstates, -1)
     y = np.asarray(res.outputs).reshape(res.noutputs, -1)
-    data = np.column_stack([res.time, x.T, y.T])
-    header = ",".join(["t", *res.state_labels, *res.output_labels])
+    u = np.asarray(res.inputs).reshape(res.ninputs, -1)
+    data = np.column_stack([res.time, x.T, y.T, u.T])
+    header = ",".join(columns(res))
     buf = _io.StringIO()
     np.savetxt(buf, data, delimiter=",", fmt="%.17g", header=header, comments="")
     return buf.getvalue()
@@ -174,8 +157,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
     x0 = parse_vector(args.x0, "--x0")
     dx0 = parse_vector(args.dx0, "--dx0")
-    check_output(args.csv, "--csv")
-    check_output(args.json, "--json")
+    check_outputs([(args.csv, "--csv"), (args.json, "--json")], [args.plant, args.controller])
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     n, nc = plant.n, ctrl.order
@@ -190,8 +172,6 @@ def run(args: argparse.Namespace) -> int:
             "",
             f"x'(0) is only an initial condition for 1 < alpha < 2 (alpha = {plant.alpha:g})",
         )
-    if x0 is None:
-        x0 = np.ones(n)
     A, B, member = resolve_member(plant, ctrl, args.member, args.samples, args.seed)
     from ..simulation import simulate_closed_loop  # python-control loads on first use
 
@@ -208,11 +188,10 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise InputError("simulate", "", str(exc)) from None
-    x = np.asarray(res.states).reshape(res.nstates, -1)
     _check_finite(res)
-    text = csv_text(res)
     summary = _summary(plant, ctrl, res, member, A, B, args, dx0)
-    write_text_atomic(args.csv, text)
+    if args.csv:
+        write_text_atomic(args.csv, csv_text(res))
     if args.json:
         write_json_atomic(args.json, summary)
     print(f"folmi simulate: {args.controller} on {args.plant} ({member})")
@@ -220,12 +199,22 @@ def run(args: argparse.Namespace) -> int:
         f"  alpha={plant.alpha:g}, t in [0, {args.t_final:g}], {args.steps} steps, "
         f"method {res.method}" + (f" (Mittag-Leffler route {res.ml_route})" if res.ml_route else "")
     )
-    print(f"  max |x| = {np.max(np.abs(x)):.4g}, |x(T)| = {np.linalg.norm(x[:, -1]):.4g}")
-    print(
-        f"  wrote {args.csv} ({len(res.time)} rows: t, {', '.join(res.state_labels)}, "
-        f"{', '.join(res.output_labels)})"
-    )
+    print("  " + norm_line(res, n))
+    if args.csv:
+        print(f"  wrote {args.csv} ({len(res.time)} rows: {', '.join(columns(res))})")
     return 0
+
+
+def plant_state_norms(res, n: int) -> tuple[float, float]:
+    """(max over t of ||x_p(t)||_2, ||x_p(T)||_2): Euclidean norms of the plant state."""
+    xp = np.asarray(res.states).reshape(res.nstates, -1)[:n]
+    norms = np.linalg.norm(xp, axis=0)
+    return float(norms.max()), float(norms[-1])
+
+
+def norm_line(res, n: int) -> str:
+    peak, final = plant_state_norms(res, n)
+    return (f"plant state, Euclidean norm: max_t |x(t)| = {peak:.4g}, |x(T)| = {final:.4g}")
 
 
 def _summary(plant, ctrl, res, member, A, B, args, dx0) -> dict:
@@ -258,10 +247,12 @@ def _summary(plant, ctrl, res, member, A, B, args, dx0) -> dict:
             "steps": args.steps,
             "x0": x[:, 0],
             "dx0": None if dx0 is None else np.pad(dx0, (0, x.shape[0] - dx0.size)),
-            "columns": ["t", *res.state_labels, *res.output_labels],
+            "columns": columns(res),
             "csv": args.csv,
             "final_state": x[:, -1],
             "max_abs_state": np.max(np.abs(x), axis=1),
+            "max_plant_state_norm": plant_state_norms(res, plant.n)[0],
+            "final_plant_state_norm": plant_state_norms(res, plant.n)[1],
         },
     }
 
@@ -279,8 +270,8 @@ def run_realized(args: argparse.Namespace) -> int:
     if args.dx0 is not None:
         raise InputError("--dx0", "", "not supported with --controller-realization")
     x0 = parse_vector(args.x0, "--x0")
-    check_output(args.csv, "--csv")
-    check_output(args.json, "--json")
+    check_outputs([(args.csv, "--csv"), (args.json, "--json")],
+                  [args.plant, args.controller, args.controller_realization])
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     real = load_realization(args.controller_realization)
@@ -328,7 +319,6 @@ def run_realized(args: argparse.Namespace) -> int:
     dev_scheme = float(np.max(np.abs(xs[:n] - xi[:n])))
     dev_same = float(np.max(np.abs(xr[:n] - xs[:n])))
     _check_finite(res)
-    text = csv_text(res)
     summary = _summary(plant, ctrl, res, member, A, B, args, None)
     summary["simulation"]["steps"] = steps
     summary["realization"] = {
@@ -339,7 +329,8 @@ def run_realized(args: argparse.Namespace) -> int:
         "max_abs_plant_state_deviation_same_scheme": dev_same,
         "scheme_error_on_ideal_loop": dev_scheme,
     }
-    write_text_atomic(args.csv, text)
+    if args.csv:
+        write_text_atomic(args.csv, csv_text(res))
     if args.json:
         write_json_atomic(args.json, summary)
     kind = ("sampled-data loop, zero-order hold" if real.discrete else
@@ -351,8 +342,10 @@ def run_realized(args: argparse.Namespace) -> int:
           f"max |x - x_ideal| = {dev_x:.3g} (plant states), max |u - u_ideal| = {dev_u:.3g}")
     print(f"  with the same scheme on both loops: max |x - x_ideal| = {dev_same:.3g}; the "
           f"scheme's own error on the ideal loop: {dev_scheme:.3g}")
-    print(f"  max |x| = {np.max(np.abs(xr[:n])):.4g}, |x(T)| = {np.linalg.norm(xr[:n, -1]):.4g}")
+    print("  " + norm_line(res, n))
     nk = res.nstates - n
-    print(f"  wrote {args.csv} ({len(res.time)} rows: t, {n} plant states, {nk} controller "
-          f"state{'' if nk == 1 else 's'}, {', '.join(res.output_labels)})")
+    if args.csv:
+        print(f"  wrote {args.csv} ({len(res.time)} rows: t, {n} plant states, {nk} controller "
+              f"state{'' if nk == 1 else 's'}, {', '.join(res.output_labels)}, "
+              f"{', '.join(res.input_labels)})")
     return 0

@@ -49,7 +49,8 @@ def run(args) -> int:
     check_verify_budget(plant, [ctrl.order], args.samples, args.vertex_limit)
     try:
         v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
-                   vertex_limit=args.vertex_limit, solver=args.solver, budget=args.budget,
+                   vertex_limit=args.vertex_limit, solver=args.solver,
+                   progress=not args.quiet, budget=args.budget,
                    stability_margin=args.stability_margin, decay=args.decay)
     except ValueError as exc:
         if str(exc).startswith("stability_margin"):
