@@ -155,6 +155,17 @@ def _limits(
     return (x0, x1), (-y1, y1)
 
 
+DENSE_POINTS = 5000  # above this many points in a cloud the markers shrink
+
+
+def cloud_style(points: int, size: float, alpha: float) -> tuple[float, float]:
+    """(marker size, opacity) of a scatter cloud of ``points`` points: ``size`` and
+    ``alpha`` up to 500 points; then the opacity falls like 1/sqrt(points) (down to 0.12),
+    and above DENSE_POINTS the marker area is divided by 2.5."""
+    a = alpha if points <= 500 else max(alpha * (500 / points) ** 0.5, 0.12)
+    return (size / 2.5 if points > DENSE_POINTS else size), a
+
+
 def plot_eigenvalues(
     plant: IntervalPlant,
     controller: Controller | None = None,
@@ -169,6 +180,7 @@ def plot_eigenvalues(
     closed_loop_color: str = CLOSED_LOOP_COLOR,
     controller_label: str | None = None,
     mark_unstable: bool = True,
+    legend_outside: bool | None = None,
 ) -> EigenvaluePlot:
     """Eigenvalues of the interval family and the stability boundary |arg λ| = απ/2.
 
@@ -177,7 +189,12 @@ def plot_eigenvalues(
     in one colour, closed-loop eigenvalues (of A_cl, eq. 20, for the same members) in
     another; the rays arg λ = ±απ/2 are drawn and the unstable sector |arg λ| < απ/2 is
     shaded (for α > 1 it reaches into the left half-plane).  With ``mark_unstable``,
-    closed-loop eigenvalues inside the unstable sector are ringed (the counterexamples).
+    closed-loop eigenvalues inside the unstable sector are ringed (the counterexamples;
+    no other point is ringed).  Dense clouds stay readable: the markers' opacity falls with
+    the number of points (:func:`cloud_style`) and above ``DENSE_POINTS`` points the markers
+    are smaller.  ``legend_outside``: the legend below the axes (True), inside at
+    ``loc="best"`` (False), or (None, default) below only when the axes are the figure's
+    only axes and at least 3.5 inches high.
     """
     if samples < 0:
         raise ValueError("samples must be >= 0")
@@ -217,19 +234,25 @@ def plot_eigenvalues(
 
     ol_art = cl_art = bad_art = None
     if open_loop:
-        ol_art = ax.scatter(ol_eig.real, ol_eig.imag, s=14, marker="x", linewidths=0.8,
-                            color=open_loop_color, alpha=0.7, zorder=2, rasterized=True,
+        size, alpha_ol = cloud_style(ol_eig.size, 14.0, 0.7)
+        ol_art = ax.scatter(ol_eig.real, ol_eig.imag, s=size, marker="x",
+                            linewidths=0.8 if size > 8 else 0.5,
+                            color=open_loop_color, alpha=alpha_ol, zorder=2, rasterized=True,
                             label=f"open loop: eig(A), {family}")
     if controller is not None:
         name = controller_label or f"$n_c$ = {controller.order}"
         ol_note = "" if open_loop else f", {family}"
-        cl_art = ax.scatter(cl_eig.real, cl_eig.imag, s=10, marker="o", linewidths=0,
-                            color=closed_loop_color, alpha=0.6, zorder=3, rasterized=True,
+        size, alpha_cl = cloud_style(cl_eig.size, 10.0, 0.6)
+        cl_art = ax.scatter(cl_eig.real, cl_eig.imag, s=size, marker="o", linewidths=0,
+                            color=closed_loop_color, alpha=alpha_cl, zorder=3, rasterized=True,
                             label=rf"closed loop: eig($A_{{cl}}$), {name}{ol_note}")
         bad = cl_eig[np.abs(np.angle(cl_eig)) < phi]
         if mark_unstable and bad.size:
-            bad_art = ax.scatter(bad.real, bad.imag, s=26, marker="o", facecolors="none",
-                                 edgecolors="black", linewidths=0.45, zorder=4,
+            rsize = 26.0 if bad.size <= 50 else 16.0  # many rings: smaller, thinner, lighter
+            ralpha = 1.0 if bad.size <= 50 else min(cloud_style(bad.size, 1.0, 0.6)[1] * 1.5, 0.6)
+            bad_art = ax.scatter(bad.real, bad.imag, s=rsize, marker="o", facecolors="none",
+                                 edgecolors="black", linewidths=0.45 if bad.size <= 50 else 0.3,
+                                 alpha=ralpha, zorder=4,
                                  label=f"closed loop in the unstable sector: {bad.size} "
                                        "eigenvalues")
 
@@ -242,35 +265,63 @@ def plot_eigenvalues(
     if title is not None:
         ax.set_title(title)
     leg = None
-    if legend:  # below the axes, so that it never hides an eigenvalue
-        leg = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize="small",
-                        frameon=False)
+    if legend:
+        outside = _legend_has_room(ax) if legend_outside is None else legend_outside
+        if outside:  # below the axes, so that it never hides an eigenvalue
+            leg = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize="small",
+                            frameon=False)
+        else:
+            leg = ax.legend(loc="best", fontsize="x-small", framealpha=0.85)
+        for handle in leg.legend_handles:  # legend markers opaque, whatever the cloud's alpha
+            if isinstance(handle, PathCollection):
+                handle.set_alpha(1.0)
     return EigenvaluePlot(ax, ol_art, cl_art, bad_art, rays, sector, leg, ol_eig, cl_eig, nv,
                           ns)
 
 
 @dataclass
 class ResponsePlot:
-    """What :func:`plot_response` drew: one list of state lines per controller."""
+    """What :func:`plot_response` drew.
+
+    ``ax``: the first panel (the outputs; the only one when an ``ax`` was given); ``axes``:
+    every panel, top to bottom (the states panel if requested, one per output y_i, then
+    the inputs u); ``lines``: per controller, every line drawn for it, in panel order;
+    ``output_lines`` / ``input_lines`` / ``state_lines``: the same per kind (one line per
+    signal); ``members``: the member each response used (the label of
+    :func:`folmi.simulation.resolve_member`, e.g. ``nominal``, ``vertex 3``,
+    ``worst: vertex 17 (margin -0.01)``), also in the legend.
+    """
 
     ax: Axes
     lines: list[list[Line2D]]
-    responses: list  # control.TimeResponseData, one per controller
+    responses: list  # SimulationResult, one per controller
     members: list[str] = field(default_factory=list)  # which member each response used
     legend: Legend | None = None
+    axes: list[Axes] = field(default_factory=list)
+    output_lines: list[list[Line2D]] = field(default_factory=list)
+    input_lines: list[list[Line2D]] = field(default_factory=list)
+    state_lines: list[list[Line2D]] = field(default_factory=list)
+
+
+def _legend_has_room(ax: Axes) -> bool:
+    """A legend fits below the axes: they are the figure's only axes and at least 3.5
+    inches high (otherwise it goes inside, ``loc="best"``)."""
+    fig = ax.figure
+    height = ax.get_position().height * fig.get_size_inches()[1]
+    return len(fig.axes) == 1 and height >= 3.5
 
 
 def plot_response(
     plant: IntervalPlant,
     controllers: Controller | Sequence[Controller],
     ax: Axes | None = None,
-    member: str = "nominal",
+    member: str | tuple = "nominal",
     labels: Sequence[str] | None = None,
     t_final: float = 10.0,
     steps: int = 2000,
     x0: Sequence[float] | None = None,
     dx0: Sequence[float] | None = None,
-    states: str = "plant",
+    states: str | None = None,
     samples: int = 2000,
     seed: int | None = 0,
     method: str = "auto",
@@ -278,73 +329,125 @@ def plot_response(
     legend: bool = True,
     colors: Sequence[str] | None = None,
 ) -> ResponsePlot:
-    """Closed-loop state trajectories for one or several controllers on the same axes.
+    """Closed-loop outputs y(t) and control inputs u(t) for one or several controllers.
 
-    ``member`` is ``"nominal"`` (A0, B0) or ``"worst"``: for each controller, the member of
-    the interval family with the smallest Matignon margin found by :func:`folmi.verify`
-    (vertices and ``samples`` random members).  Each controller has its own colour, each
-    state its own line style.  ``states`` is ``"plant"`` (x1..xn) or ``"all"`` (plus the
-    controller states).  x0 defaults to ones for the plant states (a plant-sized x0 starts
-    the controller at 0); dx0 = x'(0) for 1 < α < 2.  ``method`` is the simulation method
-    of :func:`folmi.simulation.simulate` (``auto``: the exact Mittag-Leffler solution).
+    Without ``ax``: a new figure with one panel per output y_i and one panel for the inputs
+    u (all u_j, one line style each), sharing the time axis; ``states`` = ``"plant"``
+    (x1..xn) or ``"all"`` (plus the controller states) adds a states panel on top.  With
+    ``ax``: only the outputs are drawn, into that axes (one line style per output).
+
+    ``member``: the syntax of :func:`folmi.simulation.resolve_member` (``"nominal"``,
+    ``"worst"``, ``"vertex:I"``, ``"sample:SEED"`` or a tuple (A, B)); ``"worst"`` is,
+    for each controller, the member with the smallest Matignon margin found by
+    :func:`folmi.verify` (vertices and ``samples`` random members, ``seed``), so it may
+    differ between controllers: the legend names each controller's member.  Each
+    controller has its own colour.  x0 defaults to ones for the plant states (a plant-sized
+    x0 starts the controller at 0); dx0 = x'(0) for 1 < α < 2.  ``method``: as in
+    :func:`folmi.simulation.simulate` (``auto``: the exact Mittag-Leffler solution).
+    The legend (one entry per controller) goes below the figure's only axes when they are
+    large enough, otherwise inside (``loc="best"``).
     """
-    from .simulation import simulate_closed_loop
-    from .stability import verify
+    from .simulation import resolve_member, simulate_closed_loop
 
     if isinstance(controllers, Controller):
         controllers = [controllers]
     controllers = list(controllers)
     if not controllers:
         raise ValueError("plot_response needs at least one controller")
-    if member not in ("nominal", "worst"):
-        raise ValueError(f"member must be 'nominal' or 'worst', got {member!r}")
-    if states not in ("plant", "all"):
-        raise ValueError(f"states must be 'plant' or 'all', got {states!r}")
+    if states not in (None, "plant", "all"):
+        raise ValueError(f"states must be None, 'plant' or 'all', got {states!r}")
     if labels is not None and len(labels) != len(controllers):
         raise ValueError(f"{len(labels)} labels for {len(controllers)} controllers")
     for c in controllers:
         c.check_fits(plant)
-    ax = new_axes((7.0, 5.0)) if ax is None else ax
+    m, l = plant.m, plant.l
+    if ax is None:
+        rows = m + 1 + (states is not None)
+        fig = Figure(figsize=(7.0, 2.0 + 1.6 * rows), layout="constrained")
+        axes = list(np.atleast_1d(fig.subplots(rows, 1, sharex=True)))
+    else:
+        axes = [ax]
+    state_ax = axes[0] if states is not None and ax is None else None
+    out_axes = [ax] * m if ax is not None else axes[-m - 1:-1]
+    u_ax = None if ax is not None else axes[-1]
     colors = list(colors or RESPONSE_COLORS)
     x0 = np.ones(plant.n) if x0 is None else np.asarray(x0, dtype=float)
 
-    all_lines, responses, members = [], [], []
+    all_lines, out_lines, in_lines, st_lines, responses, members = [], [], [], [], [], []
+    handles = []
     for i, ctrl in enumerate(controllers):
-        if member == "nominal":
-            which: str | tuple[np.ndarray, np.ndarray] = "nominal"
-            members.append("nominal")
-        else:
-            v = verify(plant, ctrl, samples=samples, seed=seed, certificate=False)
-            which = v.worst_member
-            members.append(f"worst member ({v.worst_kind}, margin {v.worst_margin:.3g} rad)")
-        resp = simulate_closed_loop(plant, ctrl, which, t_final=t_final, steps=steps, x0=x0,
+        A, B, which = resolve_member(plant, ctrl, member, samples, seed)
+        members.append(which)
+        resp = simulate_closed_loop(plant, ctrl, (A, B), t_final=t_final, steps=steps, x0=x0,
                                     dx0=dx0, method=method)
         responses.append(resp)
         name = labels[i] if labels is not None else f"$n_c$ = {ctrl.order}"
         color = colors[i % len(colors)]
         lw = max(2.4 - 0.6 * i, 1.1)  # earlier controllers wider: coinciding curves stay visible
-        X = np.atleast_2d(resp.states)
-        count = plant.n if states == "plant" else X.shape[0]
-        lines = []
-        for j in range(count):
-            state = f"$x_{{{j + 1}}}$" if j < plant.n else f"$x_{{c{j - plant.n + 1}}}$"
-            (ln,) = ax.plot(resp.time, X[j], color=color, lw=lw,
-                            ls=STATE_STYLES[j % len(STATE_STYLES)], label=f"{name}: {state}")
-            lines.append(ln)
-        all_lines.append(lines)
-    ax.axhline(0.0, color="0.6", lw=0.6, zorder=0.5)
-    ax.set_xlabel("time $t$")
-    ax.set_ylabel("state $x_i(t)$")
-    ax.set_xlim(0.0, t_final)
-    ax.grid(True, lw=0.4, alpha=0.5)
+        style = {"color": color, "lw": lw}
+        sl, ol, il = [], [], []
+        if state_ax is not None:
+            X = np.atleast_2d(resp.states)
+            count = plant.n if states == "plant" else X.shape[0]
+            for j in range(count):
+                (ln,) = state_ax.plot(resp.time, X[j], ls=STATE_STYLES[j % len(STATE_STYLES)],
+                                      **style)
+                sl.append(ln)
+        Y = np.asarray(resp.outputs).reshape(m, -1)
+        for j in range(m):
+            ls = STATE_STYLES[j % len(STATE_STYLES)] if ax is not None else "-"
+            (ln,) = out_axes[j].plot(resp.time, Y[j], ls=ls, **style)
+            ol.append(ln)
+        if u_ax is not None:
+            U = np.asarray(resp.inputs).reshape(l, -1)
+            for j in range(l):
+                (ln,) = u_ax.plot(resp.time, U[j], ls=STATE_STYLES[j % len(STATE_STYLES)],
+                                  **style)
+                il.append(ln)
+        ol[0].set_label(f"{name}: {which}")
+        handles.append(ol[0])
+        st_lines.append(sl)
+        out_lines.append(ol)
+        in_lines.append(il)
+        all_lines.append(sl + ol + il)
+
+    def styles(names: list[str]) -> str:
+        keys = ["solid", "dashed", "dotted", "dash-dot", "dash-dot-dot", "sparse dots"]
+        return ", ".join(f"{s} {keys[k % len(keys)]}" for k, s in enumerate(names))
+
+    for a in axes:
+        a.axhline(0.0, color="0.6", lw=0.6, zorder=0.5)
+        a.set_xlim(0.0, t_final)
+        a.grid(True, lw=0.4, alpha=0.5)
+    if state_ax is not None:
+        count = len(st_lines[0])
+        names = [f"$x_{{{j + 1}}}$" if j < plant.n else f"$x_{{c{j - plant.n + 1}}}$"
+                 for j in range(count)]
+        state_ax.set_ylabel("states" if count > 4 else "states\n" + styles(names),
+                            fontsize="small")
+    if ax is not None:
+        ax.set_ylabel("output $y_1(t)$" if m == 1 else "outputs: " + styles(
+            [f"$y_{{{j + 1}}}$" for j in range(m)]))
+    else:
+        for j in range(m):
+            out_axes[j].set_ylabel(f"output $y_{{{j + 1}}}(t)$")
+        u_ax.set_ylabel("input $u_1(t)$" if l == 1 else "inputs\n" + styles(
+            [f"$u_{{{j + 1}}}$" for j in range(l)]), fontsize="medium" if l == 1 else "small")
+    axes[-1].set_xlabel("time $t$")
     if title is not None:
-        ax.set_title(title)
+        axes[0].set_title(title)
     leg = None
     if legend:
-        ncol = len(controllers) if len(controllers) <= 4 else 2
-        leg = ax.legend(fontsize="small", ncol=ncol, loc="upper center",  # below: hides nothing
-                        bbox_to_anchor=(0.5, -0.14), frameon=False)
-    return ResponsePlot(ax, all_lines, responses, members, leg)
+        ncol = 1 if len(controllers) <= 2 or member == "worst" else 2
+        if ax is not None and not _legend_has_room(ax):
+            leg = ax.legend(handles=handles, fontsize="small", loc="best")
+        else:  # below the bottom panel: hides no curve
+            leg = axes[-1].legend(handles=handles, fontsize="small", ncol=ncol,
+                                  loc="upper center", bbox_to_anchor=(0.5, -0.25 if ax is None
+                                                                      else -0.14),
+                                  frameon=False)
+    return ResponsePlot(axes[0] if state_ax is None else axes[1], all_lines, responses,
+                        members, leg, axes, out_lines, in_lines, st_lines)
 
 
 # ------------------------------------------------------------------------------- Bode

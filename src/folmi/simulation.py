@@ -947,7 +947,7 @@ def resolve_member(
     ``sample (seed SEED)``; ``"worst"``: the member with the smallest Matignon margin that
     ``folmi.verify(plant, controller, samples=samples, seed=seed)`` finds (a
     :class:`Controller`, or an object with a ``.controller``, e.g. a realisation),
-    ``worst: KIND (margin M)``; a tuple (A (n, n), B (n, l)), ``given``.  ValueError
+    ``worst: KIND, margin M rad``; a tuple (A (n, n), B (n, l)), ``given``.  ValueError
     otherwise.
     """
     n, l = plant.n, plant.l
@@ -995,7 +995,7 @@ def resolve_member(
             return A, B, "nominal (verification found no worse member)"
         A, B = v.worst_member
         return (np.asarray(A, dtype=float), np.asarray(B, dtype=float),
-                f"worst: {v.worst_kind} (margin {v.worst_margin:.4g})")
+                f"worst: {v.worst_kind}, margin {v.worst_margin:.4g} rad")
     raise ValueError(f"member must be {MEMBER_SYNTAX}, got {member!r}")
 
 

@@ -101,14 +101,17 @@ def controller_path(base: str, order: int, several: bool) -> str:
     return str(p.with_name(f"{p.stem}-nc{order}{p.suffix or '.toml'}"))
 
 
-def print_result(r: DesignResult) -> None:
-    print(f"  LMI ({r.method}, n_c = {r.order}): {r.status}; solver {r.solver} said "
-          f"{r.solver_status!r}; lmi_residual {fmt(r.lmi_residual, '.3e')} (numpy, "
+def print_result(r: DesignResult, shown: set | None = None) -> None:
+    print(f"  LMI ({r.method}, n_c = {r.order}): {r.status} by the numpy re-check (solver "
+          f"{r.solver} said {r.solver_status!r}); lmi_residual {fmt(r.lmi_residual, '.3e')} (numpy, "
           f"margin {r.margin:g}, normalisation {r.normalisation}); min eig P "
           f"{fmt(r.min_eig_P, '.3e')}; recovery_residual {fmt(r.recovery_residual, '.3e')}; "
           f"{r.seconds:.2f} s")
-    for w in r.warnings:
-        print(f"  warning: {w}")
+    for w in r.warnings:  # each warning once per run
+        if shown is None or w not in shown:
+            print(f"  warning: {show(w)}")
+            if shown is not None:
+                shown.add(w)
     if r.attempts:
         print(f"  {'attempt':<12}{'status':<14}{'verdict':<14}{'margin':>10}{'seconds':>9}")
         for a in r.attempts:
@@ -206,7 +209,7 @@ def run(args) -> int:
         lambda msg: print(f"folmi design: {show(msg)}", file=sys.stderr, flush=True))
     print(f"folmi design: {show(args.plant)}, method {args.method}")
     print("  " + describe_plant(plant))
-    results = []
+    results, shown = [], set()
     for order in orders:
         try:
             r = design(plant, order, method=args.method, solver=args.solver,
@@ -214,13 +217,13 @@ def run(args) -> int:
                        **options)
         except ValueError as exc:
             raise _option_error(exc, args.plant) from None
-        print_result(r)
+        print_result(r, shown)
         results.append(r)
     if args.controller_out:
         for r in results:
             if r.controller is not None:
                 text = dump_controller_toml(r.controller, f"folmi design --method {r.method}, "
-                                            f"n_c = {r.order}, verdict {r.verdict}")
+                                            f"n_c = {r.order}, verdict {r.verdict or 'none'}")
                 write_output(controller_path(args.controller_out, r.order, several), text,
                              "--controller-out")
     if several:

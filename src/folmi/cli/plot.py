@@ -22,6 +22,8 @@ from .common import (
     seed_int,
     steps_int,
 )
+from .simulate import VECTOR_HELP
+from .simulate import parse_vector as _parse_vector
 
 search_vertex_int = int_option(1, DEFAULT_VERTEX_LIMIT)
 
@@ -52,21 +54,26 @@ def register(sub) -> None:
                    help="closed-loop eigenvalues only (needs a controller)")
     e.set_defaults(func=run_eigenvalues)
 
-    r = what.add_parser("response", help="closed-loop state trajectories (Fig. 2, 4)")
+    r = what.add_parser("response", help="closed-loop outputs and inputs (Fig. 2, 4)",
+                        description="One panel per output y_i and one for the control inputs "
+                        "u, one colour per controller; the legend names each controller's "
+                        "plant member.")
     r.add_argument("plant", help="plant file (.toml or .json)")
     r.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="controller files")
     _add_output_options(r)
-    r.add_argument("--member", choices=["nominal", "worst"], default="nominal",
-                   help="nominal plant, or the worst member found by verification per "
-                        "controller (default nominal)")
+    r.add_argument("--member", default="nominal", metavar="M",
+                   help="nominal | vertex:I | worst | sample:SEED, as in folmi simulate "
+                        "(default nominal); worst is the member with the smallest Matignon "
+                        "margin found by verification, per controller")
     r.add_argument("--t-final", type=positive_float, default=10.0, help="end time (default 10)")
     r.add_argument("--steps", type=steps_int, default=2000, help="time steps (default 2000)")
-    r.add_argument("--x0", help="initial plant state, comma-separated (default all ones; "
-                                "write --x0=-1,0,2 if it starts with a minus); controller "
-                                "states start at 0")
-    r.add_argument("--dx0", help="initial x'(0) of the plant for 1 < alpha < 2 (default 0)")
-    r.add_argument("--states", choices=["plant", "all"], default="plant",
-                   help="plot the plant states only, or also the controller states")
+    r.add_argument("--x0", metavar="V", help="initial plant state (default all ones; "
+                   f"controller states start at 0); {VECTOR_HELP}")
+    r.add_argument("--dx0", metavar="V", help="initial x'(0) of the plant for 1 < alpha < 2 "
+                   "(default 0), same syntax as --x0")
+    r.add_argument("--states", choices=["plant", "all"], default=None,
+                   help="add a panel of the plant states (plant) or of all states, "
+                        "controller states included (all)")
     r.add_argument("--labels", help="legend names of the controllers, comma-separated")
     r.add_argument("--samples", type=samples_int, default=2000,
                    help="random members searched for --member worst (default 2000)")
@@ -108,18 +115,13 @@ def _check_common(args) -> None:
 
 
 def parse_vector(text: str | None, option: str, n: int) -> np.ndarray | None:
-    """'1,-1,0.5' -> array of n finite numbers; InputError otherwise."""
-    if text is None:
-        return None
-    try:
-        vals = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        raise InputError(option, "", f"expected {n} comma-separated numbers, got {text!r}") \
-            from None
-    if vals.size != n or not np.all(np.isfinite(vals)):
-        raise InputError(option, "", f"expected {n} finite comma-separated numbers (one per "
-                         f"plant state), got {text!r}")
-    return vals
+    """n numbers separated by commas or spaces (:func:`folmi.cli.simulate.parse_vector`);
+    InputError otherwise."""
+    v = _parse_vector(text, option)
+    if v is not None and v.size != n:
+        raise InputError(option, "", f"expected {n} numbers (one per plant state), got "
+                         f"{v.size}")
+    return v
 
 
 def _save(result_ax, args) -> None:
@@ -166,6 +168,13 @@ def run_response(args) -> int:
     ctrls = [load_controller(path, plant) for path in args.controllers]
     x0 = parse_vector(args.x0, "--x0", plant.n)
     dx0 = parse_vector(args.dx0, "--dx0", plant.n)
+    if args.member != "worst":  # check the syntax now (worst is searched per controller)
+        from ..simulation import resolve_member
+
+        try:
+            resolve_member(plant, None, args.member)
+        except ValueError as exc:
+            raise InputError("--member", "", str(exc)) from None
     if dx0 is not None and plant.alpha <= 1 and np.any(dx0 != 0):
         raise InputError("--dx0", "", f"x'(0) is an initial condition only for 1 < alpha < 2 "
                          f"(alpha = {plant.alpha:g})")
@@ -184,7 +193,7 @@ def run_response(args) -> int:
         raise InputError(args.plant, "", str(exc)) from None
     for path, member in zip(args.controllers, res.members, strict=True):
         print(f"  {path}: {member}")
-    _save(res.ax, args)
+    _save(res.axes[0], args)
     return 0
 
 

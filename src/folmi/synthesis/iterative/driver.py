@@ -105,7 +105,7 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     for value, name, c in chosen[: opts.screen + 4]:
         Kc = c.matrix()
         Xc, _, tc, status = prob.p_step(Kc)
-        say(f"iterative: start {name}: surrogate {value:.3f}, P-step t = {tc:.3e}")
+        say(f"iterative: {name}: surrogate {value:.3f}, P-step t = {tc:.3e}")
         screened.append((tc, value, name, Kc, Xc))
         if tc > CERTIFY_T:
             break
