@@ -103,7 +103,8 @@ def controller_path(base: str, order: int, several: bool) -> str:
 
 def print_result(r: DesignResult, shown: set | None = None) -> None:
     print(f"  LMI ({r.method}, n_c = {r.order}): {r.status} by the numpy re-check (solver "
-          f"{r.solver} said {r.solver_status!r}); lmi_residual {fmt(r.lmi_residual, '.3e')} (numpy, "
+          f"{r.solver} said {r.solver_status!r}); lmi_residual "
+          f"{fmt(r.lmi_residual, '.3e')} (numpy, "
           f"margin {r.margin:g}, normalisation {r.normalisation}); min eig P "
           f"{fmt(r.min_eig_P, '.3e')}; recovery_residual {fmt(r.recovery_residual, '.3e')}; "
           f"{r.seconds:.2f} s")
