@@ -241,3 +241,42 @@ def test_plant_method_docstring_examples():
         for test in finder.find(method, method.__name__, globs={"IntervalPlant": IntervalPlant}):
             runner.run(test)
     assert runner.tries >= 6 and runner.failures == 0
+
+
+NOMINAL_FILE = """\
+alpha = 0.8
+C = [[1.0, 0.0]]
+[A]
+nominal = [[0.0, 1.0], [-1.0, -0.1]]
+relative = 0.1
+[B]
+nominal = [[0.0], [1.0]]
+radius = [[0.0], [0.1]]
+"""
+
+
+def test_nominal_plant_file_equals_from_statespace(tmp_path):
+    """The file's nominal ± 10 % form gives the same box as from_statespace(rel=0.1)."""
+    (tmp_path / "p.toml").write_text(NOMINAL_FILE)
+    p = folmi.load_plant(tmp_path / "p.toml")
+    sys = control.ss([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[1.0, 0.0]], 0)
+    q = folmi.IntervalPlant.from_statespace(sys, 0.8, rel=0.1)
+    assert p.A == q.A
+    assert p.A.lower[1, 0] <= -1.1 <= p.A.upper[1, 0] - 0.19  # negative entries come out right
+    assert p.B.lower[1, 0] <= 0.9 and p.B.upper[1, 0] >= 1.1 and p.B.lower[0, 0] == 0.0
+
+
+@pytest.mark.parametrize("table", [
+    "nominal = [[1.0]]\nrelative = 0.1\nlower = [[0.0]]",
+    "nominal = [[1.0]]",
+    "nominal = [[1.0]]\nrelative = -0.1",
+    "nominal = [[1.0]]\nrelative = 0.1\nradius = [[0.1]]",
+    "nominal = [[1.0, 2.0]]\nradius = [[0.1]]",
+])
+def test_bad_nominal_forms_exit_2(tmp_path, capsys, table):
+    (tmp_path / "p.toml").write_text(f"alpha = 0.5\nC = [[1.0]]\nB = [[1.0]]\n[A]\n{table}\n")
+    from folmi.cli import main
+
+    code = main(["analyze", str(tmp_path / "p.toml"), "--samples", "10"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "A" in err[0]

@@ -11,6 +11,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from matplotlib.collections import PathCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from folmi import Controller, IntervalMatrix, IntervalPlant, closed_loop_batch, verify  # noqa: E402
@@ -160,37 +161,97 @@ def test_response_lines_are_the_simulation():
     c1 = ctrl1()
     res = plot_response(plant, [c0, c1], t_final=3.0, steps=120, x0=[1.0, 0.0, -1.0],
                         labels=["static", "dynamic"])
-    assert [len(lines) for lines in res.lines] == [3, 3]  # plant states only
-    for ctrl, lines in zip([c0, c1], res.lines, strict=True):
+    assert len(res.axes) == 2 and res.ax is res.axes[0]  # one panel per output, one for u
+    assert res.axes[0].get_ylabel() == "output $y_{1}(t)$"
+    assert res.axes[1].get_ylabel() == "input $u_1(t)$"
+    assert [len(o) for o in res.output_lines] == [1, 1]
+    assert [len(u) for u in res.input_lines] == [1, 1]
+    assert res.state_lines == [[], []]
+    for ctrl, out, inp in zip([c0, c1], res.output_lines, res.input_lines, strict=True):
         sim = simulate_closed_loop(plant, ctrl, "nominal", t_final=3.0, steps=120,
                                    x0=[1.0, 0.0, -1.0])
-        for j, ln in enumerate(lines):
-            assert np.allclose(ln.get_xdata(), sim.time)
-            assert np.allclose(ln.get_ydata(), sim.states[j])
-    assert lines[0].get_color() != res.lines[0][0].get_color()  # one colour per controller
-    assert {ln.get_linestyle() for ln in lines} == {"-", "--", ":"}  # one style per state
+        assert out[0].axes is res.axes[0] and inp[0].axes is res.axes[1]
+        assert np.allclose(out[0].get_xdata(), sim.time)
+        assert np.array_equal(out[0].get_ydata(), sim.outputs.reshape(-1))
+        assert np.array_equal(inp[0].get_ydata(), sim.inputs.reshape(-1))
+    # u = D_C y for the static gain: the input panel really shows u
+    assert np.allclose(res.input_lines[0][0].get_ydata(),
+                       -2.5 * res.output_lines[0][0].get_ydata())
+    assert res.output_lines[0][0].get_color() != res.output_lines[1][0].get_color()
     texts = [t.get_text() for t in res.legend.get_texts()]
-    assert len(texts) == 6 and texts[0].startswith("static")
+    assert texts == ["static: nominal", "dynamic: nominal"]  # one entry per controller
     res_all = plot_response(plant, c1, states="all", t_final=1.0, steps=20)
-    assert len(res_all.lines[0]) == 4
+    assert len(res_all.axes) == 3 and len(res_all.state_lines[0]) == 4
+    assert res_all.ax is res_all.axes[1]  # the outputs panel
+    sim = simulate_closed_loop(plant, c1, t_final=1.0, steps=20)  # default x0: ones, zeros
+    for j, ln in enumerate(res_all.state_lines[0]):
+        assert np.array_equal(ln.get_ydata(), sim.states[j])
+    assert sim.states[:, 0].tolist() == [1.0, 1.0, 1.0, 0.0]
 
 
-def test_response_worst_member_is_the_verifications():
+def test_response_members_in_the_legend():
     plant = small_plant(0.7)
-    ctrl = ctrl1()
-    res = plot_response(plant, [ctrl], member="worst", samples=30, seed=1, t_final=2.0,
+    c0, c1 = ctrl1(), Controller.static([[2.0]])  # worst members: vertex 3, vertex 0
+    res = plot_response(plant, [c0, c1], member="worst", samples=30, seed=1, t_final=2.0,
                         steps=60)
-    v = verify(plant, ctrl, samples=30, seed=1, certificate=False)
-    sim = simulate_closed_loop(plant, ctrl, v.worst_member, t_final=2.0, steps=60,
-                               x0=np.ones(3))
-    assert np.allclose(res.lines[0][0].get_ydata(), sim.states[0])
-    assert v.worst_kind in res.members[0]
+    texts = [t.get_text() for t in res.legend.get_texts()]
+    kinds = []
+    for ctrl, out, text, member in zip([c0, c1], res.output_lines, texts, res.members,
+                                       strict=True):
+        v = verify(plant, ctrl, samples=30, seed=1, certificate=False)
+        sim = simulate_closed_loop(plant, ctrl, v.worst_member, t_final=2.0, steps=60)
+        assert np.array_equal(out[0].get_ydata(), sim.outputs.reshape(-1))
+        assert member == f"worst: {v.worst_kind}, margin {v.worst_margin:.4g} rad"
+        assert text == f"$n_c$ = {ctrl.order}: {member}"
+        kinds.append(v.worst_kind)
+    assert kinds[0] != kinds[1]  # the two controllers' worst members differ, and say so
+    for spec, want in (("vertex:3", "vertex 3"), ("sample:5", "sample (seed 5)")):
+        r = plot_response(plant, c1, member=spec, t_final=1.0, steps=20)
+        assert r.members == [want] and r.legend.get_texts()[0].get_text().endswith(want)
+        A, B = plant.vertex(3) if spec == "vertex:3" else (m[0] for m in plant.sample(1, 5))
+        sim = simulate_closed_loop(plant, c1, (A, B), t_final=1.0, steps=20)
+        assert np.array_equal(r.output_lines[0][0].get_ydata(), sim.outputs.reshape(-1))
+    with pytest.raises(ValueError, match="member must be nominal"):
+        plot_response(plant, [c0], member="best")
     with pytest.raises(ValueError):
-        plot_response(plant, [ctrl], member="best")
-    with pytest.raises(ValueError):
-        plot_response(plant, [ctrl], labels=["a", "b"])
+        plot_response(plant, [c0], labels=["a", "b"])
     with pytest.raises(ValueError):
         plot_response(plant, [])
+
+
+def test_response_into_a_given_axes_outputs_only():
+    plant = small_plant(0.9)
+    fig = Figure(figsize=(6, 4))
+    ax, other = fig.subplots(1, 2)
+    res = plot_response(plant, [ctrl1(), Controller.static([[-2.5]])], ax=ax, t_final=1.0,
+                        steps=20)
+    assert res.ax is ax and res.axes == [ax]
+    assert res.input_lines == [[], []] and len(other.lines) == 0
+    assert len(ax.lines) == 2 + 1  # one output per controller and the zero line
+    assert res.legend.axes is ax and res.legend._loc == 0  # small axes: inside, "best"
+
+
+def test_dense_clouds_and_legend_placement():
+    from folmi.plotting import DENSE_POINTS, cloud_style
+
+    sizes = [cloud_style(k, 10.0, 0.6) for k in (100, 500, 2000, DENSE_POINTS + 1, 10**6)]
+    assert sizes[0] == sizes[1] == (10.0, 0.6)
+    assert sizes[1][1] > sizes[2][1] > sizes[3][1] > sizes[4][1] == 0.12  # alpha falls
+    assert sizes[2][0] == 10.0 and sizes[3][0] == 4.0  # smaller markers above DENSE_POINTS
+    plant = small_plant(1.2)
+    res = plot_eigenvalues(plant, ctrl1(), samples=2000)  # 2009 members: 8036 points
+    n_cl = res.closed_loop_eigenvalues.size
+    assert n_cl > DENSE_POINTS
+    size, alpha = cloud_style(n_cl, 10.0, 0.6)
+    assert res.closed_loop.get_alpha() == pytest.approx(alpha) and alpha < 0.3
+    assert res.closed_loop.get_sizes()[0] == pytest.approx(size)
+    assert res.legend._loc != 0 and res.legend.get_bbox_to_anchor() is not None  # below
+    fig = Figure(figsize=(8, 3))
+    a1, a2 = fig.subplots(1, 2)
+    small = plot_eigenvalues(plant, ctrl1(), ax=a1, samples=3)
+    assert small.legend._loc == 0  # loc="best": no room below a small axes in a grid
+    dots = [h for h in small.legend.legend_handles if isinstance(h, PathCollection)]
+    assert len(dots) >= 2 and all(h.get_alpha() == 1.0 for h in dots)  # legend opaque
 
 
 # ------------------------------------------------------------------------------------- CLI
@@ -215,6 +276,13 @@ def test_cli_plot_eigenvalues_and_response(tmp_path, capsys):
                  ex("paper-table-1-nc1.toml"), "-o", str(out), "--t-final", "2",
                  "--steps", "50", "--x0", "1,0,-1", "--member", "worst", "--samples", "20"])
     assert code == 0 and out.read_bytes().startswith(b"%PDF")
+    out = tmp_path / "v.png"
+    capsys.readouterr()
+    code = main(["plot", "response", ex("paper-example-1.toml"), ex("paper-table-1-nc1.toml"),
+                 "-o", str(out), "--t-final", "1", "--steps", "20", "--x0", "-1 0 2",
+                 "--member", "vertex:3", "--states", "plant", "--dpi", "40"])
+    assert code == 0 and out.read_bytes().startswith(b"\x89PNG")
+    assert "paper-table-1-nc1.toml: vertex 3" in capsys.readouterr().out
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp left
 
 
@@ -228,6 +296,9 @@ def test_cli_plot_eigenvalues_and_response(tmp_path, capsys):
     (["response", "P", "C", "-o", "{tmp}/x.png", "--t-final", "-1"], "--t-final"),
     (["response", "P", "C", "-o", "{tmp}/x.png", "--dx0", "1,0,0"], "--dx0"),
     (["response", "P", "C", "-o", "{tmp}/x.png", "--labels", "a,b"], "--labels"),
+    (["response", "P", "C", "-o", "{tmp}/x.png", "--member", "corner"], "--member: member must"),
+    (["response", "P", "C", "-o", "{tmp}/x.png", "--member", "vertex:9999"], "--member"),
+    (["response", "P", "C", "-o", "{tmp}/x.png", "--x0", "1 0 x"], "--x0: expected numbers"),
     (["response", "P", "P2", "-o", "{tmp}/x.png"], "D_C"),
 ])
 def test_cli_plot_bad_input(tmp_path, capsys, args, problem):

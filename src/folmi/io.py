@@ -46,7 +46,7 @@ __all__ = [
 ]
 
 PLANT_KEYS = {"name", "alpha", "A", "B", "C", "description"}
-INTERVAL_KEYS = {"lower", "upper"}
+INTERVAL_KEYS = {"lower", "upper", "nominal", "relative", "radius"}
 CONTROLLER_KEYS = {"order", "A_C", "B_C", "C_C", "D_C", "name", "description"}
 
 
@@ -228,6 +228,8 @@ def _unknown(data: dict, allowed: set, src: str, prefix: str = "") -> None:
 def _interval(value: Any, src: str, key: str) -> IntervalMatrix:
     if isinstance(value, dict):
         _unknown(value, INTERVAL_KEYS, src, key + ".")
+        if "nominal" in value:
+            return _nominal_interval(value, src, key)
         for sub in ("lower", "upper"):
             if sub not in value:
                 raise InputError(src, f"{key}.{sub}", "missing key")
@@ -245,6 +247,37 @@ def _interval(value: Any, src: str, key: str) -> IntervalMatrix:
                              f"{lo[i, j]} > {hi[i, j]}")
         return IntervalMatrix(lo, hi)
     return IntervalMatrix.certain(_matrix(value, src, key))
+
+
+def _nominal_interval(value: dict, src: str, key: str) -> IntervalMatrix:
+    """``nominal`` with ``relative`` (a number or a matrix: radius = relative·|nominal|) or
+    ``radius`` (absolute); bounds rounded outward, so the box contains the request."""
+    from .interop import _box
+
+    extra = sorted({"lower", "upper"} & set(value))
+    if extra:
+        raise InputError(src, f"{key}.{extra[0]}", "give either lower/upper or nominal with "
+                         "relative or radius, not both")
+    kinds = [k for k in ("relative", "radius") if k in value]
+    if len(kinds) != 1:
+        raise InputError(src, key, "nominal needs exactly one of relative or radius")
+    nom = _matrix(value["nominal"], src, f"{key}.nominal")
+    raw = value[kinds[0]]
+    if isinstance(raw, int | float) and not isinstance(raw, bool):
+        fac = np.full(nom.shape, float(raw))
+        if not _finite(raw):
+            raise InputError(src, f"{key}.{kinds[0]}", f"non-finite value {_short(raw)}")
+    else:
+        fac = _matrix(raw, src, f"{key}.{kinds[0]}")
+        if fac.shape != nom.shape:
+            raise InputError(src, f"{key}.{kinds[0]}", f"must be {nom.shape[0]}x{nom.shape[1]} "
+                             f"like nominal, got {fac.shape[0]}x{fac.shape[1]}")
+    if np.any(fac < 0):
+        raise InputError(src, f"{key}.{kinds[0]}", "must be >= 0")
+    try:
+        return _box(nom, fac, relative=kinds[0] == "relative")
+    except ValueError as exc:
+        raise InputError(src, f"{key}.{kinds[0]}", str(exc)) from None
 
 
 def _mapping(data: Any, src: Any, what: str) -> str:
