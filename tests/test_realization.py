@@ -329,7 +329,7 @@ def test_cli_simulate_realised_loop(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "max |x - x_ideal|" in text
     header = csv.read_text().splitlines()[0].split(",")
-    assert header[:4] == ["t", "x1", "x2", "x3"] and header[4] == "xr1" and len(header) == 14
+    assert header[:4] == ["t", "x1", "x2", "x3"] and header[4] == "xr1" and len(header) == 15
     other = str(EXAMPLES / "paper-table-1-nc0.toml")
     assert cli.main(["simulate", P1, other, "--t-final", "5", "--csv", str(tmp_path / "o.csv"),
                      "--controller-realization", str(real)]) == 2

@@ -124,7 +124,7 @@ def test_outputs_are_what_the_names_say(outputs):
     assert [d["design"]["order"] for d in outputs["design-orders"][1]["designs"]] == [0, 1]
     none = outputs["design-none"][1]
     assert none["design"]["status"] == "infeasible"
-    assert "controller" not in none and "verification" not in none  # absent, not null
+    assert none["controller"] is None and none["verification"] is None  # null: same keys
     mixed = outputs["design-mixed-01"][1]["designs"]
     assert [(d["design"]["order"], d["design"]["status"]) for d in mixed] == \
         [(0, "feasible"), (1, "infeasible")]

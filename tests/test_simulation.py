@@ -384,6 +384,6 @@ def test_bad_closed_loop_input():
     with pytest.raises(ValueError, match="x0 must have 3 .* or 3"):
         simulate_closed_loop(plant, ctrl, t_final=1, x0=[1.0, 2.0])
     with pytest.raises(ValueError, match="member"):
-        simulate_closed_loop(plant, ctrl, "worst", t_final=1)
+        simulate_closed_loop(plant, ctrl, "corner", t_final=1)
     with pytest.raises(ValueError, match="member A must have 3 rows"):
         simulate_closed_loop(plant, ctrl, (np.eye(2), np.ones((2, 1))), t_final=1)

@@ -694,8 +694,8 @@ def _figures(plotting: ModuleType, ex: PaperExample, plant: IntervalPlant,
                                for e, m in zip(ctrls, res.members, strict=True))
             made.append(Figure(
                 rel,
-                f"Figure {ex.response_figure} equivalent, {name}: closed-loop states "
-                f"x1..x{plant.n} from x(0) = (1, …, 1), controller state 0, for n_c = {orders}; "
+                f"Figure {ex.response_figure} equivalent, {name}: closed-loop outputs y and "
+                f"inputs u from x(0) = (1, …, 1), controller state 0, for n_c = {orders}; "
                 f"{detail}. Method: {res.responses[0].method}.",
                 f"Figure {ex.response_figure} equivalent for {plant.name}: responses, {name}, "
                 f"{member} member"))

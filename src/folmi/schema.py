@@ -379,7 +379,7 @@ def build_schema(command: str) -> dict:
             "t_final": _num(exclusiveMinimum=0), "steps": _int(minimum=1),
             "x0": vec, "dx0": _nullable(vec),
             "columns": {"type": "array", "items": {"type": "string"}},
-            "csv": _str("the CSV file written"),
+            "csv": _nullable(_str("the CSV file written"), "null without --csv"),
             "final_state": {**vec, "description": "x(T); null entries: not finite"},
             "max_abs_state": vec,
         }, {"ml_route": _nullable(_str())}, description="the simulated member and run")

@@ -312,7 +312,7 @@ def result_json(plant: IntervalPlant, **parts) -> dict:
     from .. import __version__
 
     out = {"folmi_version": __version__, "plant": plant_json(plant)}
-    out.update({k: v for k, v in parts.items() if v is not None})
+    out.update(parts)  # a part given as None is written as null: the same keys every time
     return out
 
 
