@@ -161,6 +161,7 @@ def vertex_certificate(
     add: int = CUT_ADD,
     max_iter: int = CUT_MAX_ITER,
     order: np.ndarray | None = None,
+    progress: bool = False,
 ) -> Certificate:
     """One common X for every matrix of the stack As (K, N, N) (or a :class:`VertexSource`),
     by cutting planes.
@@ -181,10 +182,15 @@ def vertex_certificate(
     active = [int(i) for i in order[:initial]]
     X, status, r = None, "not run", _recheck_source(src, None, alpha)
     it = 0
+    from .progress import bar
+
+    rounds = bar(None, "certificate: cutting-plane rounds", progress)
     while it < max_iter:
         it += 1
+        rounds.update()
         X, status = _common_lyapunov(src.get(np.array(active)), alpha, solver)
         r = _recheck_source(src, X, alpha)
+        rounds.set_postfix_str(f"{len(active)} active vertices, max eig {r.max_eig:.2e}")
         tl, tp = r.tol
         if r.holds:
             break
@@ -197,6 +203,7 @@ def vertex_certificate(
         if not worst:
             break
         active.extend(worst[:add])
+    rounds.close()
     note = "" if r.holds else "no common Lyapunov matrix found on the vertices"
     return Certificate("vertex-lmi", r.holds, r.max_eig, r.min_eig_P, X, solver, status, it,
                        len(active), time.perf_counter() - t0, note)

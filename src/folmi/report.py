@@ -539,8 +539,22 @@ def reproduce(
     from . import __version__, design, plotting, verify  # plotting: matplotlib, fails early
 
     t0 = time.perf_counter()
-    say = progress or (lambda msg: None)
     chosen = _chosen(examples)
+    n_runs = 1 + (best is not None)
+    # steps: per example the open loop, the table, the designs and (at most) 3 figures per
+    # source (eigenvalues, nominal and worst responses)
+    total = len(chosen) * (1 + len(ORDERS) + n_runs * len(ORDERS) + 3 * (1 + n_runs))
+    done = [0]
+
+    def say(msg: str) -> None:  # k/N, elapsed and a linear ETA
+        if progress is None:
+            return
+        done[0] += 1
+        el = time.perf_counter() - t0
+        eta = el / max(done[0] - 1, 1) * max(total - done[0] + 1, 0) if done[0] > 1 else None
+        progress(f"[{min(done[0], total)}/{total}, {el:.0f} s"
+                 + (f", about {eta:.0f} s left" if eta is not None else "") + f"] {msg}")
+
     if best is not None and best not in registered_methods():
         raise ValueError(f"unknown method {best!r}; available: {', '.join(registered_methods())}")
     exdir = Path(default_examples_dir() if examples_dir is None else examples_dir)

@@ -159,7 +159,8 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
     """The first certificate (per solver, then the fallbacks) that survives the rigorous
     re-check; else, with a ``budget`` (seconds) and enumerable vertices, a partition of the
     box with one certificate per sub-box (branch and bound); else the last attempt."""
-    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay, source, order)
+    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay, source, order,
+                           progress)
     if cert.holds or Acl_vertices is None or budget <= 0 or plant.is_certain:
         return cert
     from .margin import certify_partition
@@ -180,7 +181,8 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
 
 
 def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
-                    decay: float = 0.0, source=None, order=None) -> Certificate:
+                    decay: float = 0.0, source=None, order=None,
+                    progress: bool = False) -> Certificate:
     """One common certificate, from the first solver whose point survives the rigorous check."""
     from .certificates import (
         rigorous_norm_bound_check,
@@ -192,10 +194,10 @@ def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
     for name in _solvers(solver):
         tried.append(name)
         if source is not None:  # vertices streamed in chunks
-            cert = vertex_certificate(source, plant.alpha, name, order=order)
+            cert = vertex_certificate(source, plant.alpha, name, order=order, progress=progress)
             rig = rigorous_source_check(source, cert.P, plant.alpha) if cert.holds else None
         elif Acl_vertices is not None:
-            cert = vertex_certificate(Acl_vertices, plant.alpha, name)
+            cert = vertex_certificate(Acl_vertices, plant.alpha, name, progress=progress)
             rig = rigorous_vertex_check(Av, Bv, plant.C, controller, cert.P, plant.alpha,
                                         decay=decay) if cert.holds else None
         else:
