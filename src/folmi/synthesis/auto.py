@@ -49,13 +49,14 @@ def design_auto(plant: IntervalPlant, order: int, opts: DesignOptions | None = N
            "solver": opts.solver, "budget": DESIGN_BRANCH_BUDGET}
     attempts: list[Attempt] = []
     tried: list[tuple[DesignResult, Verification | None, Verification | None]] = []
-    for name in methods:
+    for k, name in enumerate(methods, 1):
         ta = time.perf_counter()
         if name == "vertex" and plant.vertex_count > opts.method_vertex_limit:
             attempts.append(Attempt(name, "skipped", note=f"2^{plant.uncertain_entries} "
                                     "vertices > vertex_limit"))
             continue
-        opts.say(f"auto: trying {name} (n_c = {order})")
+        opts.say(f"auto: [{k}/{len(methods)}] trying {name} (n_c = {order}, "
+                 f"{time.perf_counter() - t0:.1f} s so far)")
         initial = [r.controller for r, _, _ in tried if r.controller is not None]
         sub = opts.with_(initial=initial, one_shot=(),
                          time_limit=opts.time_limit or AUTO_TIME_LIMIT) \
