@@ -147,14 +147,16 @@ def print_result(r: DesignResult, shown: set | None = None) -> None:
 
 def print_table(results: list[DesignResult]) -> None:
     """The paper's Table 1 / 2 layout, with the LMI status and the verdict."""
-    head = ["n_c", "A_C", "B_C", "C_C", "D_C", "LMI", "verdict", "worst margin"]
+    head = ["n_c", "A_C", "B_C", "C_C", "D_C", "LMI", "verdict", "worst margin", "minimal"]
     rows = []
     for r in results:
         c, v = r.controller, r.verification
         mats = [format_matrix(m, ".3g") for m in (c.A_C, c.B_C, c.C_C, c.D_C)] if c else \
             ["-"] * 4
+        red = r.reduced_controller
+        minimal = "-" if c is None else (f"order {red.order}" if red is not None else "yes")
         rows.append([str(r.order), *mats, r.status, v.verdict if v else "-",
-                     fmt(v.worst_margin) if v else "-"])
+                     fmt(v.worst_margin) if v else "-", minimal])
     widths = [max(len(x) for x in col) + 2 for col in zip(head, *rows, strict=True)]
     print()
     for row in [head, *rows]:
