@@ -18,7 +18,6 @@ from .certificates import (
     Certificate,
     RigorousCheck,
     rigorous_norm_bound_check,
-    rigorous_vertex_check,
 )
 from .errors import InputError
 from .models import Controller, IntervalMatrix, IntervalPlant
@@ -245,22 +244,16 @@ def _wrong_size(plant, controller, X) -> RigorousCheck:
 def _check_vertices(plant: IntervalPlant, controller: Controller, X: np.ndarray,
                     vertex_limit: int, decay: float = 0.0) -> RigorousCheck:
     """The rigorous vertex check of one X on all vertices of the box, in chunks."""
+    from .certificates import VertexSource, rigorous_source_check
+
     Xf = _fit_x(plant, controller, X)
     if Xf is None:
         return _wrong_size(plant, controller, X)
     if plant.vertex_count > vertex_limit:
         raise InputError("certificate", "kind", f"vertex-lmi on 2^{plant.uncertain_entries} "
                          f"vertices is more than the limit {vertex_limit}")
-    failed, bound, checked = 0, 0.0, 0
-    k = plant.uncertain_entries
-    step = 2**min(k, 14)
-    for start in range(0, 2**k, step):  # vertices in chunks: bounded memory
-        idx = np.arange(start, min(start + step, 2**k))
-        signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0
-        Av, Bv = plant.members_from_signs(signs)
-        r = rigorous_vertex_check(Av, Bv, plant.C, controller, Xf, plant.alpha, decay=decay)
-        failed, bound, checked = failed + r.failed, max(bound, r.bound), checked + r.checked
-        if not r.holds and r.note.startswith("X"):
-            return r
-    return RigorousCheck(failed == 0, bound, failed, checked,
-                         "" if failed == 0 else f"{failed} of {checked} vertices not proved")
+    r = rigorous_source_check(VertexSource(plant, controller, decay), Xf, plant.alpha)
+    if r.holds:
+        return r
+    return RigorousCheck(False, r.bound, r.failed, r.checked, r.note if r.note.startswith("X")
+                         else f"{r.failed} of {r.checked} vertices not proved")

@@ -141,7 +141,7 @@ class _Family:
         g = np.zeros(self.k, dtype=complex)
         if abs(den) < 1e-14 or lj == 0:
             return float(mu[j]), np.zeros(self.k)
-        n, kA = self.plant.n, len(self.rA)
+        kA = len(self.rA)
         KC = self.K @ self.Ch  # (l + n_c, N): dA_cl / dB_ij = e_i (row j of K Ĉ)
         for t, (i, jj) in enumerate(self.iA):  # dA_cl / dA_ij = e_i e_jᵀ
             g[t] = rho * self.rA[t] * (w[i].conj() * v[jj])
@@ -149,7 +149,6 @@ class _Family:
             g[kA + t] = rho * self.rB[t] * (w[i].conj() * (KC[jj] @ v))
         dl = g / den / lj
         s = np.sign(lj.imag) if lj.imag != 0 else 0.0
-        del n
         return float(mu[j]), s * np.imag(dl) if s else np.zeros(self.k)
 
 
@@ -306,9 +305,6 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
     return False, X, None
 
 
-_certify_box_decay = _certify_box
-
-
 def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
     return IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
                          plant.C, plant.name)
@@ -415,22 +411,21 @@ def _common_p(plant, controller, hi: float, tol: float, solver: str, deadline: f
         return 0.0
     lo = 0.0
 
-    def _certify_box(p, c, s):  # the region's decay in every certificate
-        return _certify_box_decay(p, c, s, None, decay)
+    def certified(rho: float) -> bool:  # one rigorous common X on box(ρ), region's decay
+        return _certify_box(scale_box(plant, rho), controller, solver, None, decay)[0]
 
-    ok0, _, _ = _certify_box(scale_box(plant, 0.0), controller, solver)
+    ok0 = certified(0.0)
     if not ok0:
         return 0.0
     top = hi if np.isfinite(hi) else 1.0
-    while np.isinf(hi) and _certify_box(scale_box(plant, top), controller, solver)[0] and \
-            top < RHO_MAX and time.perf_counter() < deadline:
+    while np.isinf(hi) and certified(top) and top < RHO_MAX and time.perf_counter() < deadline:
         lo, top = top, top * 2
     hi = min(hi, top)
     for _ in range(40):
         if time.perf_counter() > deadline or (lo > 0 and hi / lo - 1 < tol / 2):
             break
         mid = (lo + hi) / 2 if lo > 0 else hi / 2
-        if _certify_box(scale_box(plant, mid), controller, solver)[0]:
+        if certified(mid):
             lo = mid
         else:
             hi = mid

@@ -53,7 +53,11 @@ def matignon_margins(As: np.ndarray, alpha: float) -> np.ndarray:
     As = np.asarray(As, dtype=float)
     if As.shape[-1] == 0:
         return np.full(As.shape[0], np.pi - alpha * np.pi / 2)
-    eig = np.linalg.eigvals(As)
+    return margins_of_eigenvalues(np.linalg.eigvals(As), alpha)
+
+
+def margins_of_eigenvalues(eig: np.ndarray, alpha: float) -> np.ndarray:
+    """μ = min |arg λ| − απ/2 over the last axis of an array of eigenvalues (K, N): (K,)."""
     return np.abs(np.angle(eig)).min(axis=-1) - alpha * np.pi / 2
 
 
@@ -295,14 +299,19 @@ def verify(
     alpha, C = plant.alpha, plant.C
     shift = decay * np.eye(plant.n + controller.order)
     A0, B0 = plant.nominal()
-    nominal = matignon_margin(closed_loop(A0, B0, C, controller) + shift, alpha)
     slow, rate = [], []
 
-    def modes(Acl):  # slowest mode and decay rate, of the unshifted closed loops
-        if Acl.shape[-1]:
-            eig = np.linalg.eigvals(Acl)
-            slow.append(float(np.abs(eig).min()))
-            rate.append(float(decay_rates(eig, alpha).min()))
+    def margins(Acl: np.ndarray) -> np.ndarray:
+        """Margins of the region (eigenvalues of A_cl + σI), and the slowest mode and decay
+        rate of the unshifted loops, from one eigenvalue computation."""
+        if not Acl.shape[-1]:
+            return matignon_margins(Acl, alpha)
+        eig = np.linalg.eigvals(Acl)
+        slow.append(float(np.abs(eig).min()))
+        rate.append(float(decay_rates(eig, alpha).min()))
+        return margins_of_eigenvalues(eig + decay, alpha)
+
+    nominal = float(margins(closed_loop(A0, B0, C, controller)[None])[0])
 
     k = plant.uncertain_entries
     enumerate_vertices = 2**k <= vertex_limit
@@ -321,9 +330,7 @@ def verify(
         for idx in source.chunks():
             chunks.update()
             Av_c, Bv_c = source.members(idx)
-            Acl_c = closed_loop_batch(Av_c, Bv_c, C, controller)
-            modes(Acl_c)
-            mv = matignon_margins(Acl_c + shift, alpha)
+            mv = margins(closed_loop_batch(Av_c, Bv_c, C, controller))
             for i in np.argsort(mv)[:CONFIRM]:
                 best_v.append((float(mv[i]), f"vertex {int(idx[i])}", Av_c[i], Bv_c[i]))
             best_v = sorted(best_v, key=lambda c: c[0])[:CONFIRM]
@@ -334,9 +341,8 @@ def verify(
     elif enumerate_vertices:
         Av, Bv = plant.vertices()
         Acl_vertices = _members_closed_loop(Av, Bv, C, controller)
-        modes(Acl_vertices)
+        mv = margins(Acl_vertices)
         Acl_vertices = Acl_vertices + shift
-        mv = matignon_margins(Acl_vertices, alpha)
         worst_v = float(mv.min())
         for i in np.argsort(mv)[:CONFIRM]:
             candidates.append((float(mv[i]), f"vertex {int(i)}", Av[i], Bv[i]))
@@ -347,9 +353,7 @@ def verify(
         for start in range(0, samples, CHUNK):  # bounded memory for any sample count
             cnt = min(CHUNK, samples - start)
             As, Bs = plant.sample(cnt, rng)
-            Acl_s = closed_loop_batch(As, Bs, C, controller)
-            modes(Acl_s)
-            ms = matignon_margins(Acl_s + shift, alpha)
+            ms = margins(closed_loop_batch(As, Bs, C, controller))
             ms_all.append(float(ms.min()))
             for i in np.argsort(ms)[:CONFIRM]:
                 best.append((float(ms[i]), f"sample {start + int(i)}", As[i], Bs[i]))
@@ -361,7 +365,6 @@ def verify(
 
     counterexample, reason = None, None
     suspects = [c for c in candidates if c[0] < NEAR]
-    modes(closed_loop(A0, B0, C, controller)[None])
     bad, undecided = _confirm(plant, controller, suspects, decay) if suspects else (None, None)
     cert = None
     if bad is None and certificate:

@@ -69,23 +69,23 @@ def evaluate_spec(plant: IntervalPlant, result: DesignResult, opts: DesignOption
     c = result.controller
     if c is None:
         return spec
-    region = None
-    if opts.stability_margin or opts.decay:  # the full branch-and-bound budget: a proof
-        region = verify(plant, c, stability_margin=opts.stability_margin, decay=opts.decay,
-                        **{**_verify_kw(opts), "budget": BRANCH_BUDGET})
+    met = None
+    if opts.stability_margin or opts.decay:
+        if result.margin_verdict != Verdict.CERTIFIED:  # "auto" may have proved it already
+            result.margin_verdict = verify(  # the full branch-and-bound budget: a proof
+                plant, c, stability_margin=opts.stability_margin, decay=opts.decay,
+                **{**_verify_kw(opts), "budget": BRANCH_BUDGET}).verdict
+        met = result.margin_verdict == Verdict.CERTIFIED
     v = result.verification
     if opts.stability_margin:
         spec["stability_margin"] = {"requested": opts.stability_margin,
-                                    "achieved": v.worst_margin if v else None,
-                                    "met": region.verdict == Verdict.CERTIFIED}
+                                    "achieved": v.worst_margin if v else None, "met": met}
     if opts.decay:
         spec["decay"] = {"requested": opts.decay, "achieved": v.decay_rate if v else None,
-                         "met": region.verdict == Verdict.CERTIFIED}
+                         "met": met}
     if opts.gain_bound is not None:
         spec["gain_bound"] = {"requested": opts.gain_bound, "achieved": c.gain_norm(),
                               "met": gain_ok(c.gain_norm(), opts.gain_bound)}
-    if region is not None:
-        result.margin_verdict = region.verdict
     return spec
 
 
