@@ -54,9 +54,10 @@ class CriticalMember:
 
 @dataclass
 class Partition:
-    """A binary partition of a box with one Lyapunov matrix per leaf (vertex-lmi each).
+    """A binary partition of a box with one certificate per leaf.
 
-    ``tree`` is a leaf ``{"X": X}`` or a split ``{"entry": j, "at": value, "low": ...,
+    ``tree`` is a leaf (``{"X": X}`` for ``vertex-lmi``, ``{"zero_exclusion": intervals}``
+    for ``zero-exclusion``) or a split ``{"entry": j, "at": value, "low": ...,
     "high": ...}``: uncertain entry j (in the order of ``uncertain_indices``, A then B) is cut
     at ``value`` into [lower, value] and [value, upper], so the leaves cover the box exactly.
     """
@@ -65,6 +66,7 @@ class Partition:
     leaves: int
     covered: float  # volume fraction of the box covered by certified leaves
     complete: bool
+    method: str = "vertex-lmi"  # the leaves' certificate: vertex-lmi | zero-exclusion
 
 
 @dataclass
@@ -310,70 +312,110 @@ def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
                          plant.C, plant.name)
 
 
+LEAF_METHODS = ("zero-exclusion", "vertex-lmi")
+
+
+def _leaf_zero(sub: IntervalPlant, controller: Controller, solver: str, hint, decay: float):
+    """Zero exclusion on one sub-box: (holds, frequency intervals, unstable vertex, scores)."""
+    from .valueset import zero_exclusion
+
+    Av, Bv = sub.vertices()
+    Acl = closed_loop_batch(Av, Bv, sub.C, controller)
+    mv = matignon_margins(Acl + decay * np.eye(Acl.shape[-1]) if decay else Acl, sub.alpha)
+    if mv.min() < 0:
+        i = int(np.argmin(mv))
+        return False, None, (Av[i], Bv[i]), None
+    z = zero_exclusion(sub, controller, decay)
+    return z.holds, z.intervals, None, z.scores
+
+
+def _leaf_lmi(sub: IntervalPlant, controller: Controller, solver: str, hint, decay: float):
+    """One common X on one sub-box: (holds, X, unstable vertex, None)."""
+    ok, X, bad = _certify_box(sub, controller, solver, hint, decay)
+    return ok, X, bad, None
+
+
 def certify_partition(plant: IntervalPlant, controller: Controller, solver: str = SOLVER,
                       deadline: float = np.inf, max_nodes: int = 10_000, decay: float = 0.0,
-                      progress: bool = False):
+                      progress: bool = False, method: str = "zero-exclusion"):
     """Branch and bound: cover the box by sub-boxes that each have a rigorous certificate.
 
+    ``method``: ``zero-exclusion`` (each leaf: no member of it has an eigenvalue on the
+    boundary of the region, :mod:`folmi.valueset`; with one member proved stable in exact
+    arithmetic this proves the whole box) or ``vertex-lmi`` (each leaf: one common X).
     Returns (Partition, nodes, unstable member (A, B) or None).  A sub-box whose vertex is
-    unstable stops the search (no certificate can cover it).  The sub-box that fails is
-    split at the midpoint of the uncertain entry with the largest radius times sensitivity
-    (the spread of the vertex margins between its two faces).
+    unstable stops the search.  The sub-box that fails is split at the midpoint of the
+    uncertain entry that matters most (the largest change of the vertex values, of p(s, v)
+    at the failing frequency or of the LMI's eigenvalue).
     """
+    if method not in LEAF_METHODS:
+        raise ValueError(f"method must be one of {', '.join(LEAF_METHODS)}, got {method!r}")
     iA, iB = plant.A.uncertain_indices, plant.B.uncertain_indices
     entries = [("A", int(i), int(j)) for i, j in iA] + [("B", int(i), int(j)) for i, j in iB]
     root: dict = {}
+    if method == "zero-exclusion":
+        from .exact import classify_member
+
+        A0, B0 = plant.A.lower, plant.B.lower  # a member (vertex 0) proved stable exactly
+        st = classify_member(A0, B0, plant.C, controller, plant.alpha, decay)
+        if st.status != "stable":
+            return (Partition(root, 0, 0.0, False, method), 1,
+                    (A0.copy(), B0.copy()) if st.unstable else None)
     stack = [(root, plant.A.lower.copy(), plant.A.upper.copy(), plant.B.lower.copy(),
               plant.B.upper.copy(), 1.0, None)]
     from .progress import bar
 
-    with bar(None, "branch and bound (sub-boxes)", progress) as shown:
+    leaf = _leaf_zero if method == "zero-exclusion" else _leaf_lmi
+    with bar(None, f"branch and bound ({method} sub-boxes)", progress) as shown:
         return _branch(plant, controller, solver, deadline, max_nodes, decay, entries, root,
-                       stack, shown)
+                       stack, shown, leaf, method)
 
 
 def _branch(plant, controller, solver, deadline, max_nodes, decay, entries, root, stack,
-            shown):
+            shown, leaf, method):
+    key = "zero_exclusion" if method == "zero-exclusion" else "X"
     nodes, leaves, covered = 0, 0, 0.0
     while stack:
         if time.perf_counter() > deadline or nodes >= max_nodes:
-            return Partition(root, leaves, covered, False), nodes, None
+            return Partition(root, leaves, covered, False, method), nodes, None
         node, loA, hiA, loB, hiB, vol, hint = stack.pop()
         nodes += 1
         shown.update()
         shown.set_postfix_str(f"{leaves} certified, {100 * covered:.1f}% of the box")
         sub = _sub_plant(plant, loA, hiA, loB, hiB)
-        ok, X, bad = _certify_box(sub, controller, solver, hint, decay)
+        ok, payload, bad, score = leaf(sub, controller, solver, hint, decay)
         if bad is not None:
             from .exact import classify_member
 
             if classify_member(bad[0], bad[1], plant.C, controller, plant.alpha,
                                decay).unstable:
-                return Partition(root, leaves, covered, False), nodes, bad
+                return Partition(root, leaves, covered, False, method), nodes, bad
         if ok:
-            node["X"] = X
+            node[key] = payload
             leaves += 1
             covered += vol
             continue
-        score = _split_scores(plant, controller, sub, entries, X, loA, hiA, loB, hiB)
+        if score is None:
+            score = _split_scores(plant, controller, sub, entries, payload, loA, hiA, loB, hiB)
         t = int(np.argmax(score))
         which, i, j = entries[t]
         lo, hi = (loA, hiA) if which == "A" else (loB, hiB)
         cut = (lo[i, j] + hi[i, j]) / 2
-        if not lo[i, j] < cut < hi[i, j]:
-            return Partition(root, leaves, covered, False), nodes, None  # cannot split further
+        if not lo[i, j] < cut < hi[i, j]:  # cannot split further
+            return Partition(root, leaves, covered, False, method), nodes, None
         node.update(entry=t, at=float(cut), low={}, high={})
         lo1, hi1 = lo.copy(), hi.copy()
         hi1[i, j] = cut
         lo2, hi2 = lo.copy(), hi.copy()
         lo2[i, j] = cut
+        hint = payload if method == "vertex-lmi" else None
         if which == "A":
-            stack.append((node["high"], lo2, hi2, loB, hiB, vol / 2, X))
-            stack.append((node["low"], lo1, hi1, loB, hiB, vol / 2, X))
+            stack.append((node["high"], lo2, hi2, loB, hiB, vol / 2, hint))
+            stack.append((node["low"], lo1, hi1, loB, hiB, vol / 2, hint))
         else:
-            stack.append((node["high"], loA, hiA, lo2, hi2, vol / 2, X))
-            stack.append((node["low"], loA, hiA, lo1, hi1, vol / 2, X))
-    return Partition(root, leaves, covered, True), nodes, None
+            stack.append((node["high"], loA, hiA, lo2, hi2, vol / 2, hint))
+            stack.append((node["low"], loA, hiA, lo1, hi1, vol / 2, hint))
+    return Partition(root, leaves, covered, True, method), nodes, None
 
 
 def _split_scores(plant, controller, sub, entries, X, loA, hiA, loB, hiB) -> np.ndarray:
@@ -443,6 +485,7 @@ def robust_margin(
     progress: Callable[[str], None] | None = None,
     stability_margin: float = 0.0,
     decay: float = 0.0,
+    method: str = "zero-exclusion",
 ) -> RobustMargin:
     """Certified lower and upper bounds on the box scaling ρ the loop tolerates.
 
@@ -454,6 +497,8 @@ def robust_margin(
     seed : seed of the random directions (boxes with more than 4,096 vertices).
     stability_margin, decay : the region (|arg λ(A_cl + σI)| > απ/2 + δ) whose robust
         stability is measured (default: Matignon's region).
+    method : the certificate of the branch-and-bound leaves for the lower bound:
+        ``zero-exclusion`` (value sets, default) or ``vertex-lmi`` (one X per sub-box).
 
     Returns
     -------
@@ -477,6 +522,8 @@ def robust_margin(
     tolerance = validate.real(tolerance, "tolerance", 0, 1, low_open=True)
     budget = validate.real(budget, "budget", 0, low_open=True)
     solver = check_solver(solver)
+    if method not in LEAF_METHODS:
+        raise ValueError(f"method must be one of {', '.join(LEAF_METHODS)}, got {method!r}")
     if plant.vertex_count > vertex_limit:
         raise ValueError(f"robust_margin: the box has 2^{plant.uncertain_entries} vertices, "
                          f"more than vertex_limit = {vertex_limit}")
@@ -524,7 +571,7 @@ def robust_margin(
             f"upper {upper:.6g})")
         part, n_nodes, bad = certify_partition(scale_box(plant, target), controller, solver,
                                                time.perf_counter() + remaining / 2,
-                                               decay=decay)
+                                               decay=decay, method=method)
         nodes += n_nodes
         if part.complete:
             lower, partition = target, part

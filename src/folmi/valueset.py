@@ -1,0 +1,206 @@
+"""Zero exclusion: a value-set certificate of robust stability for a box of closed loops.
+
+For a fixed controller the closed loop is affine in the uncertain entries,
+A_cl(δ) = A_cl0 + Σ δ_i E_i, and every E_i has rank one (an entry of A, or an entry of B
+times a row of the controller), so p(s, δ) = det(sI − A_cl(δ)) is *multi-affine* in δ: on a
+box it is the multilinear interpolation of its vertex values, with weights >= 0 that sum
+to 1.  Hence, for every member of the box, p(s, δ) lies in the convex hull of the vertex
+values p(s, v), and so does each coefficient c_k(δ) of the characteristic polynomial.
+
+The box is robustly stable (every eigenvalue in |arg λ| > απ/2) iff one member is stable
+and no member has an eigenvalue on the boundary rays s = ω e^{±iαπ/2}, ω >= 0 (the
+eigenvalues move continuously and the box is connected).  This module proves the second
+part: it covers [0, R] (R bounds the spectral radius of every member) by intervals
+[c − h, c + h] on each of which a direction u separates 0 from the vertex values,
+
+    min_v Re(ū p(s(c), v)) > h · sup |∂p/∂ω|,   sup |∂p/∂ω| <= Σ_k k max_v |c_k(v)| (c + h)^{k−1},
+
+so that Re(ū p(s(ω), δ)) > 0 for every ω in the interval and every δ in the box.  The
+coefficients are computed in ball arithmetic from the exact vertex closed loops
+(Faddeev-LeVerrier), and every evaluation carries its rounding bound, so a ``holds`` is a
+proof for the exact data.  The convex hull overestimates the value set by O(w²) on a box of
+width w, so on sub-boxes (branch and bound) the test converges to the exact answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .lmi.rigorous import INFL, U, Ball, ball, bmatmul, gamma
+
+__all__ = ["ZeroExclusion", "zero_exclusion", "charpoly_ball"]
+
+MAX_INTERVALS = 4096  # frequency intervals per box before the test gives up
+MAX_ROUNDS = 48  # bisection rounds of the frequency intervals
+
+
+@dataclass
+class ZeroExclusion:
+    """Outcome of :func:`zero_exclusion` on one box."""
+
+    holds: bool
+    intervals: int  # frequency intervals that cover [0, R]
+    omega_max: float  # R: no member has an eigenvalue of modulus >= R
+    omega: float | None = None  # a frequency where the test failed
+    scores: np.ndarray | None = None  # per uncertain entry: how much splitting it helps
+    note: str = ""
+
+
+def _ball_eye_scale(c: Ball, n: int) -> Ball:
+    """c_b I for a stack of scalar balls c (V,): exact (products with 0 and 1)."""
+    eye = np.eye(n)
+    return Ball(c.mid[:, None, None] * eye, c.rad[:, None, None] * eye)
+
+
+def charpoly_ball(A: Ball) -> Ball:
+    """Balls (V, N + 1) of the coefficients c_0..c_N (c_N = 1) of det(sI − A) for a stack
+    of ball matrices A (V, N, N), by Faddeev-LeVerrier:  M_1 = I, c_{N−k} = −tr(A M_k)/k,
+    M_{k+1} = A M_k + c_{N−k} I."""
+    V, N, _ = A.mid.shape
+    coef_mid = np.zeros((V, N + 1))
+    coef_rad = np.zeros((V, N + 1))
+    coef_mid[:, N] = 1.0
+    M = ball(np.broadcast_to(np.eye(N), (V, N, N)).copy())
+    for k in range(1, N + 1):
+        AM = bmatmul(A, M)
+        d_mid = np.trace(AM.mid, axis1=-2, axis2=-1)
+        d_rad = (np.trace(AM.rad, axis1=-2, axis2=-1)
+                 + gamma(N) * np.sum(np.abs(np.diagonal(AM.mid, axis1=-2, axis2=-1)), -1))
+        inv = Ball(np.float64(-1.0 / k), np.float64(U / k))  # −1/k within u/k
+        c = Ball(d_mid, d_rad * INFL).scale(inv)
+        coef_mid[:, N - k], coef_rad[:, N - k] = c.mid, c.rad
+        if k < N:
+            M = AM + _ball_eye_scale(c, N)
+    return Ball(coef_mid, coef_rad)
+
+
+def _basis(omega: np.ndarray, phi: float, N: int) -> tuple[Ball, Ball]:
+    """Balls (N + 1, G) of ω^k cos kφ and ω^k sin kφ for the exact φ = απ/2 (φ̂ within
+    8u·max(1, φ̂) of it; numpy's cos and sin within 1 ulp; |d/dφ| <= k)."""
+    k = np.arange(N + 1)[:, None]
+    w = omega[None, :]
+    pw = w ** k  # within γ_k relative (repeated products; numpy's pow is more accurate)
+    err_phi = 8 * U * max(1.0, abs(phi))
+    ang = k * phi
+    eps = k * err_phi + gamma(1) * np.abs(ang) + 4 * U  # |fl(cos kφ̂) − cos kφ|
+    out = []
+    for f in (np.cos, np.sin):
+        t = f(ang)
+        mid = pw * t
+        rad = (np.abs(pw) * eps + gamma(int(N) + 2) * np.abs(pw) * (np.abs(t) + eps)) * INFL
+        out.append(Ball(mid, rad))
+    return out[0], out[1]
+
+
+def _closed_loops(plant, controller, decay: float) -> Ball:
+    """Balls of the exact closed loops (A_cl + σI) at the box's vertices (V, N, N)."""
+    from .models import augmented
+
+    Av, Bv = plant.vertices()
+    Ah, Bh, Ch = augmented(Av, Bv, plant.C, controller.order)
+    K = ball(controller.matrix())
+    Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(K, ball(Ch)))  # eq. (20), exact inputs
+    if decay:
+        N = Acl.mid.shape[-1]
+        Acl = Acl + ball(np.broadcast_to(decay * np.eye(N), Acl.mid.shape).copy())
+    return Acl
+
+
+def _hull_direction(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+    """A unit vector u with min_v u·(x_v, y_v) as large as possible (the direction of the
+    point of the convex hull closest to 0), or None if 0 lies in the hull."""
+    pts = np.column_stack([x, y])
+    best, best_val = None, 0.0
+    # the minimum over a direction is a concave function of its angle; sample then refine
+    ang = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+    for _ in range(4):
+        U_ = np.column_stack([np.cos(ang), np.sin(ang)])
+        vals = (pts @ U_.T).min(axis=0)
+        i = int(np.argmax(vals))
+        if vals[i] > best_val:
+            best_val, best = vals[i], U_[i]
+        step = ang[1] - ang[0] if len(ang) > 1 else 0.0
+        ang = np.linspace(ang[i] - step, ang[i] + step, 33)
+    return best
+
+
+def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = None,
+                   max_intervals: int = MAX_INTERVALS) -> ZeroExclusion:
+    """Prove that no member of the box has an eigenvalue on |arg s| = απ/2 (see module).
+
+    ``plant``: the box (its vertices are the exact bounds); ``decay`` σ >= 0 tests the
+    eigenvalues of A_cl + σI; ``alpha`` overrides the plant's order (a stability margin).
+    Together with one stable member, ``holds`` proves the whole box robustly stable.
+    """
+    alpha = plant.alpha if alpha is None else float(alpha)
+    Acl = _closed_loops(plant, controller, decay)
+    V, N, _ = Acl.mid.shape
+    coef = charpoly_ball(Acl)
+    cabs = coef.upper_abs  # (V, N + 1)
+    K = cabs.max(axis=0) * INFL  # |c_k(δ)| <= K_k on the box (convex combinations)
+    row = np.max(np.sum(Acl.upper_abs, axis=-1), axis=-1) * INFL  # ‖A_cl,v‖_∞ upper bound
+    R = float(min(row.max(), max(1.0, K[:N].sum()))) * (1 + 1e-9) + 1e-300
+    phi = alpha * np.pi / 2
+    kk = np.arange(N + 1)
+
+    def dbound(b: np.ndarray) -> np.ndarray:  # Σ_k k K_k b^{k−1} >= |∂p/∂ω| on [0, b]
+        return (K[1:, None] * kk[1:, None] * b[None, :] ** (kk[1:, None] - 1)).sum(0) \
+            * (1 + 1e-10)
+
+    edges = np.linspace(0.0, R, 65)
+    lo, hi = edges[:-1], edges[1:]
+    done = 0
+    for _ in range(MAX_ROUNDS):
+        c = (lo + hi) / 2
+        h = np.maximum(c - lo, hi - c) * (1 + 4 * U)
+        Cr, Ci = _basis(c, phi, N)
+        Pr, Pi = bmatmul(coef, Cr), bmatmul(coef, Ci)  # (V, G): p(s(c), v) in balls
+        ur, ui = Pr.mid.mean(axis=0), Pi.mid.mean(axis=0)  # p at the box centre
+        nrm = np.hypot(ur, ui)
+        nrm = np.where(nrm > 0, nrm, 1.0)
+        ur, ui = ur / nrm, ui / nrm
+        need = h * dbound(hi) + 1e-300
+        marg = _margins(Pr, Pi, ur, ui)
+        bad = marg <= need
+        for g in np.flatnonzero(bad & (marg <= 0.5 * need)):  # try the best direction
+            u = _hull_direction(Pr.mid[:, g], Pi.mid[:, g])
+            if u is None:  # 0 in the hull of the vertex values at ω = c: no interval helps
+                return _fail(plant, Pr.mid[:, g] + 1j * Pi.mid[:, g], float(c[g]),
+                             done + int(np.count_nonzero(bad)), R)
+            m = _margins(Ball(Pr.mid[:, g:g + 1], Pr.rad[:, g:g + 1]),
+                         Ball(Pi.mid[:, g:g + 1], Pi.rad[:, g:g + 1]),
+                         np.array([u[0] / (1 + 4 * U)]), np.array([u[1] / (1 + 4 * U)]))[0]
+            if m > need[g]:
+                bad[g] = False
+        done += int(np.count_nonzero(~bad))
+        if not bad.any():
+            return ZeroExclusion(True, done, R)
+        idx = np.flatnonzero(bad)
+        lo, hi, cb = lo[idx], hi[idx], c[idx]
+        stuck = hi - lo <= 1e-12 * np.maximum(hi, 1.0)
+        if stuck.any() or done + 2 * len(lo) > max_intervals:
+            g = int(idx[np.argmax(stuck)]) if stuck.any() else int(idx[np.argmin(marg[idx])])
+            return _fail(plant, Pr.mid[:, g] + 1j * Pi.mid[:, g], float(c[g]), done + len(lo), R)
+        lo, hi = np.concatenate([lo, cb]), np.concatenate([cb, hi])
+    g = int(np.argmin(marg))
+    return _fail(plant, Pr.mid[:, g] + 1j * Pi.mid[:, g], float(c[g]), done + len(lo), R)
+
+
+def _margins(Pr: Ball, Pi: Ball, ur: np.ndarray, ui: np.ndarray) -> np.ndarray:
+    """Rigorous lower bounds (G,) of min_v Re(ū p_v) for |u| <= 1 per column."""
+    val = Pr.mid * ur + Pi.mid * ui
+    err = (Pr.rad * np.abs(ur) + Pi.rad * np.abs(ui)
+           + gamma(3) * (np.abs(Pr.mid * ur) + np.abs(Pi.mid * ui))) * INFL
+    return (val - err).min(axis=0)
+
+
+def _fail(plant, p: np.ndarray, omega: float, intervals: int, R: float) -> ZeroExclusion:
+    """The failure at frequency ω with vertex values p (V,), and split scores: for each
+    uncertain entry the largest change of p between two vertices that differ in it only."""
+    k = plant.uncertain_entries
+    per = p.reshape([2] * k) if k else p
+    scores = np.array([np.abs(np.diff(per, axis=k - 1 - t)).max() for t in range(k)])
+    return ZeroExclusion(False, intervals, R, omega, scores,
+                         f"0 not separated from the value set near omega = {omega:.6g}")
