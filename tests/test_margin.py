@@ -13,7 +13,7 @@ from folmi import Controller, IntervalMatrix, IntervalPlant
 from folmi.certfile import certificate_dict, check, parse
 from folmi.cli import main
 from folmi.exact import classify_member
-from folmi.margin import robust_margin
+from folmi.margin import certify_partition, robust_margin
 from folmi.uncertainty import scale_box
 
 
@@ -78,10 +78,30 @@ def test_branch_and_bound_certifies_beyond_one_common_matrix(tmp_path):
     wide = scale_box(p, 1.1)
     assert folmi.verify(wide, k, samples=200, budget=0).verdict == "inconclusive"
     v = folmi.verify(wide, k, samples=200, budget=30)
-    assert v.verdict == "certified" and v.certificate.kind == "partition-lmi"
+    assert v.verdict == "certified" and v.certificate.kind == "zero-exclusion"
     d = json.loads(json.dumps(certificate_dict(wide, k, v.certificate)))
     assert check(wide, k, parse(d)).holds
     assert not check(scale_box(p, 1.4), k, parse(d)).holds  # unstable members there
+    split = json.loads(json.dumps(d))  # the same box as two leaves: still a cover
+    lo, hi = wide.A.lower[0, 0], wide.A.upper[0, 0]
+    split["tree"] = {"entry": 0, "at": (lo + hi) / 2, "low": {"zero_exclusion": 0},
+                     "high": {"zero_exclusion": 0}}
+    assert check(wide, k, parse(split)).holds
+    split["tree"]["at"] = 1e9  # a cut outside the box covers nothing
+    assert not check(wide, k, parse(split)).holds
+
+
+def test_vertex_lmi_partition_file_rechecks():
+    """The one-X-per-leaf partition (branch and bound on vertex LMIs) as a file."""
+    p, k = paper_plant(1), paper_controller(1, 1)
+    wide = scale_box(p, 1.1)
+    part, _, bad = certify_partition(wide, k, method="vertex-lmi")
+    assert part.complete and bad is None and part.leaves > 1
+    from folmi.certificates import Certificate
+
+    cert = Certificate("partition-lmi", True, rigorous=True, partition=part)
+    d = json.loads(json.dumps(certificate_dict(wide, k, cert)))
+    assert check(wide, k, parse(d)).holds
     bad = json.loads(json.dumps(d))
     bad["tree"]["at"] = 1e9  # a cut outside the box covers nothing
     assert not check(wide, k, parse(bad)).holds

@@ -1,11 +1,12 @@
 """Certificates as files: write what a certificate claims, re-check it without a solver.
 
-A certificate file (JSON) holds the kind (``vertex-lmi`` or ``norm-bound-lmi``), α, the
-Lyapunov matrix X (real and imaginary parts), the multiplier Λ (norm-bound), what it
-covers (all 2^k vertices of the box, or the whole box by the norm bound), the plant and
-controller it was made for, and the bounds of the rigorous check.  :func:`check` re-proves
-it for a given plant and controller with the rigorous check of
-:mod:`folmi.certificates` (ball arithmetic and Rump's Cholesky test): numpy only, no CVXPY.
+A certificate file (JSON) holds the kind, α, the region, the plant and controller it was
+made for, and what proves the claim: a Lyapunov matrix X (``vertex-lmi`` on all 2^k
+vertices; ``norm-bound-lmi`` with its multiplier Λ on the whole box) or a partition of the
+box whose leaves each hold an X (``partition-lmi``) or pass the value-set test
+(``zero-exclusion``, :mod:`folmi.valueset`).  :func:`check` re-proves it for a given plant
+and controller with ball arithmetic and Rump's Cholesky test: numpy and python-flint only,
+no CVXPY and no solver.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from .models import Controller, IntervalMatrix, IntervalPlant
 __all__ = ["FORMAT", "certificate_dict", "parse", "check", "CHECK_VERTEX_LIMIT"]
 
 FORMAT = "folmi-certificate/1"
-KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi")
+KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion")
+TREE_KINDS = ("partition-lmi", "zero-exclusion")
 CHECK_VERTEX_LIMIT = 2**20  # vertices a vertex-lmi file is checked on, at most
 
 
@@ -38,6 +40,8 @@ def _x_dict(X) -> dict:
 def _tree_dict(node: dict) -> dict:
     if "X" in node:
         return {"X": _x_dict(node["X"])}
+    if "zero_exclusion" in node:
+        return {"zero_exclusion": int(node["zero_exclusion"])}
     return {"entry": node["entry"], "at": node["at"], "low": _tree_dict(node["low"]),
             "high": _tree_dict(node["high"])}
 
@@ -49,7 +53,7 @@ def certificate_dict(plant: IntervalPlant, controller: Controller, cert: Certifi
     from . import __version__
 
     region = {"stability_margin": float(stability_margin), "decay": float(decay)}
-    if cert.kind == "partition-lmi" and cert.partition is not None:
+    if cert.kind in TREE_KINDS and cert.partition is not None:
         return {"format": FORMAT, "folmi_version": __version__, "kind": cert.kind,
                 "alpha": plant.alpha, "tree": _tree_dict(cert.partition.tree),
                 "covers": {"partition": "whole box", "leaves": cert.partition.leaves},
@@ -127,8 +131,9 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
     kind = data.get("kind")
     if kind not in KINDS:
         raise InputError(src, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
-    if kind == "partition-lmi":
-        return {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0),
+    if kind in TREE_KINDS:
+        leaf = "X" if kind == "partition-lmi" else "zero_exclusion"
+        return {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0, leaf),
                 "alpha": _alpha_field(data, src), "region": _region(data, src)}
     X = _parse_x(data.get("X"), src, "X")
     lam = None
@@ -152,29 +157,38 @@ def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
     return XR
 
 
-def _parse_tree(node: Any, src: str, key: str, depth: int) -> dict:
+def _parse_tree(node: Any, src: str, key: str, depth: int, leaf: str = "X") -> dict:
     if depth > 200:
         raise InputError(src, key, "partition tree is deeper than 200 levels")
     if not isinstance(node, dict):
-        raise InputError(src, key, "expected a leaf {X} or a split {entry, at, low, high}")
-    if "X" in node:
+        raise InputError(src, key, f"expected a leaf {{{leaf}}} or a split "
+                         "{entry, at, low, high}")
+    if leaf == "X" and "X" in node:
         return {"X": _parse_x(node["X"], src, key + ".X")}
+    if leaf == "zero_exclusion" and "zero_exclusion" in node:
+        n = node["zero_exclusion"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InputError(src, key + ".zero_exclusion", "expected an integer >= 0 "
+                             "(frequency intervals; informative)")
+        return {"zero_exclusion": n}
     entry, at = node.get("entry"), node.get("at")
     if isinstance(entry, bool) or not isinstance(entry, int) or entry < 0:
         raise InputError(src, key + ".entry", "expected an integer >= 0")
     if isinstance(at, bool) or not isinstance(at, int | float) or not np.isfinite(at):
         raise InputError(src, key + ".at", "expected a finite number")
     return {"entry": entry, "at": float(at),
-            "low": _parse_tree(node.get("low"), src, key + ".low", depth + 1),
-            "high": _parse_tree(node.get("high"), src, key + ".high", depth + 1)}
+            "low": _parse_tree(node.get("low"), src, key + ".low", depth + 1, leaf),
+            "high": _parse_tree(node.get("high"), src, key + ".high", depth + 1, leaf)}
 
 
 def _check_tree(plant: IntervalPlant, controller: Controller, node: dict, decay: float, loA,
                 hiA, loB, hiB) -> tuple[int, int, float]:
     """(leaves, failed leaves, largest shift) of a partition tree on the box [lo, hi]."""
-    if "X" in node:
+    if "X" in node or "zero_exclusion" in node:
         sub = IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
                             plant.C, plant.name)
+        if "zero_exclusion" in node:
+            return 1, 0 if _check_zero(sub, controller, decay) else 1, 0.0
         r = _check_vertices(sub, controller, node["X"], CHECK_VERTEX_LIMIT, decay)
         return 1, 0 if r.holds else 1, r.bound
     entries = [("A", i, j) for i, j in plant.A.uncertain_indices] + \
@@ -211,7 +225,15 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
 
         plant = IntervalPlant(sector_alpha(plant.alpha, delta), plant.A, plant.B, plant.C,
                               plant.name)
-    if cert["kind"] == "partition-lmi":
+    if cert["kind"] in TREE_KINDS:
+        if cert["kind"] == "zero-exclusion":
+            from .exact import classify_member
+
+            st = classify_member(plant.A.lower, plant.B.lower, plant.C, controller,
+                                 plant.alpha, decay)
+            if st.status != "stable":  # zero exclusion needs one member proved stable
+                return RigorousCheck(False, np.inf, 1, 1, "the member at the lower bounds is "
+                                     f"not proved stable ({st.status})")
         leaves, failed, bound = _check_tree(plant, controller, cert["tree"], decay,
                                             plant.A.lower.copy(), plant.A.upper.copy(),
                                             plant.B.lower.copy(), plant.B.upper.copy())
@@ -224,6 +246,17 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
         return rigorous_norm_bound_check(plant, controller, X, cert["multiplier"], plant.alpha,
                                          decay)
     return _check_vertices(plant, controller, cert["X"], vertex_limit, decay)
+
+
+def _check_zero(sub: IntervalPlant, controller: Controller, decay: float) -> bool:
+    """Zero exclusion on one sub-box (no member has an eigenvalue on the boundary)."""
+    from .defaults import ZERO_EXCLUSION_VERTEX_LIMIT
+    from .valueset import zero_exclusion
+
+    if sub.vertex_count > ZERO_EXCLUSION_VERTEX_LIMIT:
+        raise InputError("certificate", "tree", f"zero exclusion on 2^{sub.uncertain_entries} "
+                         f"vertices is more than the limit {ZERO_EXCLUSION_VERTEX_LIMIT}")
+    return zero_exclusion(sub, controller, decay).holds
 
 
 def _fit_x(plant, controller, X):

@@ -14,6 +14,7 @@ SAMPLES = 10_000  # random interior members checked by verify
 SEED = 0  # seed of the random members
 VERTEX_LIMIT = 2**20  # verify: vertices enumerated (streamed in chunks) up to 1,048,576
 SEARCH_VERTEX_LIMIT = 2**16  # design, margin, figures: vertices held in memory, at most
+ZERO_EXCLUSION_VERTEX_LIMIT = 2**16  # vertices of one zero-exclusion (value-set) box, at most
 CERT_TOL = 1e-9  # relative: max eig < −CERT_TOL·scale, min eig X > CERT_TOL·‖X‖
 CHUNK = 16_384  # members per chunk in batched eigenvalue / closed-loop computations
 EIG_CHUNK = 8_192  # matrices per chunk in batched eigvalsh

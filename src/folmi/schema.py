@@ -147,7 +147,8 @@ _MARGIN = {"type": "number", "minimum": -math.pi, "maximum": math.pi,
 _NULL_MARGIN = {"type": ["number", "null"], "minimum": -math.pi, "maximum": math.pi}
 _SECONDS = {"type": "number", "minimum": 0, "description": "wall-clock seconds"}
 VERDICTS = ("certified", "violated", "inconclusive")
-CERTIFICATE_KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "none")
+CERTIFICATE_KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion",
+                     "none")
 DESIGN_STATUS = ("feasible", "infeasible", "solver_error")
 
 
@@ -189,7 +190,7 @@ def _defs() -> dict[str, dict]:
         "status": _nullable(_str()), "iterations": _int(), "active_vertices": _int(),
         "seconds": _SECONDS, "note": _str(), "solvers_tried": {"type": "array",
                                                                "items": {"type": "string"}},
-        "leaves": _int("partition-lmi: certified sub-boxes"),
+        "leaves": _int("partition-lmi, zero-exclusion: certified sub-boxes"),
         "covered": _num("partition-lmi: volume fraction of the box covered", minimum=0,
                         maximum=1),
     }, description="the sufficient certificate tried by verify")
@@ -287,8 +288,11 @@ def _defs() -> dict[str, dict]:
     d["lyapunov"] = _obj({"real": _ref("matrix"),
                           "imag": _nullable(_ref("matrix"), "null for a real X")},
                          description="the Lyapunov matrix X = real + i imag")
-    d["tree"] = {"description": "a partition leaf {X} or a split {entry, at, low, high}",
+    d["tree"] = {"description": "a partition leaf ({X} for partition-lmi, {zero_exclusion: "
+                                "frequency intervals} for zero-exclusion) or a split "
+                                "{entry, at, low, high}",
                  "oneOf": [_obj({"X": _ref("lyapunov")}),
+                           _obj({"zero_exclusion": _int("frequency intervals (informative)")}),
                            _obj({"entry": _int(), "at": _num(), "low": _ref("tree"),
                                  "high": _ref("tree")})]}
     return d
@@ -442,7 +446,7 @@ def _certificate_body() -> dict:
     body = _obj({
         "format": {"const": "folmi-certificate/1"},
         "folmi_version": _str(),
-        "kind": {"enum": list(CERTIFICATE_KINDS[:3])},
+        "kind": {"enum": list(CERTIFICATE_KINDS[:4])},
         "alpha": _num("the α it was made for", exclusiveMinimum=0, exclusiveMaximum=2),
         "covers": {"type": "object", "description": "{vertices: all, count: 2^k}, the whole "
                                                      "box, or the partition"},
@@ -456,7 +460,7 @@ def _certificate_body() -> dict:
         description="a certificate file (verify --certificate-out); folmi check-certificate "
                     "re-proves it")
     body["allOf"] = [
-        {"if": {"properties": {"kind": {"const": "partition-lmi"}}},
+        {"if": {"properties": {"kind": {"enum": ["partition-lmi", "zero-exclusion"]}}},
          "then": {"required": ["tree"]}, "else": {"required": ["X"]}},
         {"if": {"properties": {"kind": {"const": "norm-bound-lmi"}}},
          "then": {"required": ["multiplier"],

@@ -167,17 +167,24 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
                            progress)
     if cert.holds or Acl_vertices is None or budget <= 0 or plant.is_certain:
         return cert
+    from .defaults import ZERO_EXCLUSION_VERTEX_LIMIT
     from .margin import certify_partition
 
     t0 = time.perf_counter()
+    method = "zero-exclusion" if plant.vertex_count <= ZERO_EXCLUSION_VERTEX_LIMIT \
+        else "vertex-lmi"
     part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget, decay=decay,
-                                         progress=progress)
+                                         progress=progress, method=method)
+    kind = "zero-exclusion" if method == "zero-exclusion" else "partition-lmi"
     if part.complete:
-        return Certificate("partition-lmi", True, cert.max_eig, None, None, solver, "",
+        what = ("no member has an eigenvalue on the boundary (value sets), one member "
+                "proved stable" if method == "zero-exclusion"
+                else "one rigorous vertex certificate each")
+        return Certificate(kind, True, cert.max_eig, None, None, solver, "",
                            nodes, part.leaves, time.perf_counter() - t0 + cert.seconds,
-                           f"{part.leaves} sub-boxes, one rigorous vertex certificate each",
+                           f"{part.leaves} sub-boxes, {what}",
                            rigorous=True, solvers_tried=cert.solvers_tried, partition=part)
-    cert.note += (f"; branch and bound: {part.leaves} sub-boxes certified, "
+    cert.note += (f"; branch and bound ({method}): {part.leaves} sub-boxes certified, "
                   f"{100 * part.covered:.1f}% of the box, in {nodes} nodes"
                   + ("" if bad is not None else f" (budget {budget:g} s)"))
     cert.partition = part
@@ -261,8 +268,10 @@ def verify(
     verdict ``violated``.  Sufficient test: a common Lyapunov matrix at every vertex
     (``vertex-lmi``) or, for larger boxes, the norm-bound LMI, re-checked rigorously
     (every rounding error bounded); when one common matrix fails, branch and bound splits
-    the box into sub-boxes with one certificate each (``partition-lmi``, within ``budget``
-    seconds); ``certified`` only then.  Otherwise ``inconclusive``
+    the box into sub-boxes with one certificate each, within ``budget`` seconds:
+    ``zero-exclusion`` (value sets of the characteristic polynomial on the boundary of the
+    region, :mod:`folmi.valueset`; boxes of up to 2^16 vertices) or ``partition-lmi`` (one
+    X per sub-box); ``certified`` only then.  Otherwise ``inconclusive``
     with a ``reason``: "marginal" (a member that cannot be separated from the stability
     boundary), "budget" (branch and bound ran out of time) or "no certificate".
 

@@ -377,10 +377,13 @@ def print_verification(v) -> None:
     c = v.certificate
     if c.kind == "none":
         print(f"  certificate: none ({show(c.note)})")
-    elif c.kind == "partition-lmi":
-        print(f"  certificate: partition-lmi, holds: {c.active_vertices} sub-boxes, one "
-              f"rigorous vertex certificate each (branch and bound, {c.iterations} sub-boxes "
-              f"examined, {fmt(c.seconds, '.2f')} s; one common matrix failed: max eig "
+    elif c.kind in ("partition-lmi", "zero-exclusion"):
+        each = ("one rigorous vertex certificate each" if c.kind == "partition-lmi" else
+                "each with no eigenvalue on the stability boundary (value sets, rigorous), "
+                "one member proved stable exactly")
+        print(f"  certificate: {c.kind}, holds: {c.active_vertices} sub-boxes, {each} "
+              f"(branch and bound, {c.iterations} sub-boxes examined, "
+              f"{fmt(c.seconds, '.2f')} s; one common matrix failed: max eig "
               f"{fmt(c.max_eig, '.3e')})")
     else:
         check = (f"rigorous: every rounding error bounded, shift <= {fmt(c.bound, '.1e')}"
