@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lmi.rigorous import INFL, U, Ball, ball, bmatmul, gamma
+from .lmi.rigorous import INFL, Ball, U, ball, bmatmul, gamma
 
 __all__ = ["ZeroExclusion", "zero_exclusion", "charpoly_ball"]
 
