@@ -12,9 +12,15 @@ measured in the same run.
   radius matrix (Weyl). The box is certified when the whole rectangle avoids the unstable sector
   |arg λ| <= απ/2. Bisection in ρ.
 
-Plants: the paper's two examples with Table 1 / Table 2 controllers, and seeded random
-plants built around a stable nominal loop. Usage: python benchmarks/robust_margin.py
-[--budget SECONDS] [--plants N].
+A third column family, "one X per leaf", is folmi's previous lower bound (branch and bound
+with one common Lyapunov matrix per sub-box, ``method="vertex-lmi"``) in the same run, so
+the gain of the zero-exclusion leaves is measured, not asserted.
+
+Plants: the paper's two examples with Table 1 / Table 2 controllers; seeded random plants
+built around a stable nominal loop (``random-*``); and seeded random 3-state plants with
+every entry of A uncertain whose static gain was designed and certified by ``folmi.design``
+(``designed-*``; the seeds where no certified gain was found are skipped and counted).
+Usage: python benchmarks/robust_margin.py [--budget SECONDS] [--plants N] [--designed N].
 """
 
 from __future__ import annotations
@@ -111,6 +117,34 @@ def random_case(seed: int) -> tuple[str, IntervalPlant, Controller]:
     return p.name, p, Controller.static([[k]])
 
 
+def designed_case(seed: int) -> IntervalPlant:
+    rng = np.random.default_rng(seed)
+    n = 3
+    alpha = float(rng.uniform(0.4, 1.0)) if rng.random() < 0.7 else float(rng.uniform(1.0, 1.6))
+    A0 = rng.normal(size=(n, n)) * 2
+    B0 = rng.normal(size=(n, 1))
+    C = rng.normal(size=(1, n))
+    rA = np.abs(A0) * rng.uniform(0.03, 0.12) + 0.05 * (rng.random((n, n)) < 0.5)
+    rB = np.abs(B0) * rng.uniform(0.03, 0.12)
+    return IntervalPlant(alpha, IntervalMatrix(A0 - rA, A0 + rA),
+                         IntervalMatrix(B0 - rB, B0 + rB), C, name=f"designed-{seed}")
+
+
+def designed(count: int, skipped: list):
+    seed = 200
+    made = 0
+    while made < count and seed < 200 + 40 * count:
+        p = designed_case(seed)
+        seed += 1
+        r = folmi.design(p, 0)
+        if r.controller is None or r.verification is None or \
+                r.verification.verdict != "certified":
+            skipped.append(p.name)
+            continue
+        made += 1
+        yield p.name, p, r.controller
+
+
 def cases(count: int):
     for t in (1, 2):
         p = folmi.load_plant(ROOT / f"examples/paper-example-{t}.toml")
@@ -133,33 +167,45 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--plants", type=int, default=20)
+    ap.add_argument("--designed", type=int, default=8)
     args = ap.parse_args()
     rows = []
+    skipped: list = []
     print("| case | α | k | lower | upper | gap | s | common P ρ | enclosure ρ | "
-          "lower / common P |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for name, p, k in cases(args.plants):
+          "one X per leaf: lower (gap) | lower / common P |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    import itertools
+
+    for name, p, k in itertools.chain(cases(args.plants), designed(args.designed, skipped)):
         t0 = time.perf_counter()
         m = robust_margin(p, k, budget=args.budget)
         secs = time.perf_counter() - t0
+        lmi = robust_margin(p, k, budget=args.budget, method="vertex-lmi")
         cp = bisect(lambda r, p=p, k=k: _certify_box(scale_box(p, r), k, "CLARABEL")[0])
         rect = bisect(lambda r, p=p, k=k: rectangle_certifies(p, k, r))
         gap = m.upper / m.lower - 1 if m.lower > 0 else np.inf
+        lgap = min(m.upper, lmi.upper) / lmi.lower - 1 if lmi.lower > 0 else np.inf
         ratio = m.lower / cp if cp > 0 else np.inf
-        rows.append((name, p.alpha, gap, secs, ratio, m.lower <= m.upper))
+        rows.append((name, p.alpha, gap, secs, ratio, m.lower <= m.upper, lgap))
         print(f"| {name} | {p.alpha:.2f} | {p.uncertain_entries} | {m.lower:.4f} | "
               f"{m.upper:.4f} | {100 * gap:.2f} % | {secs:.1f} | {cp:.4f} | {rect:.4f} | "
-              f"{ratio:.3f} |", flush=True)
+              f"{lmi.lower:.4f} ({100 * lgap:.2f} %) | {ratio:.3f} |", flush=True)
     gaps = [r[2] for r in rows]
     within = sum(1 for r in rows if r[2] < 0.01 and r[3] <= args.budget + 5)
-    low = [r[4] for r in rows if r[1] < 1 and np.isfinite(r[4])]
+    lwithin = sum(1 for r in rows if r[6] < 0.01)
     print()
     print(f"gap < 1 % within the budget: {within} of {len(rows)}; median gap "
-          f"{100 * statistics.median(gaps):.2f} %")
-    if low:
-        print(f"median lower / common-P ρ on the α < 1 plants: {statistics.median(low):.3f} "
-              f"({len(low)} plants)")
+          f"{100 * statistics.median(gaps):.2f} %; largest {100 * max(gaps):.2f} %")
+    print(f"with one X per leaf instead (same budget): {lwithin} of {len(rows)}; median gap "
+          f"{100 * statistics.median([r[6] for r in rows]):.2f} %")
+    for label, keep in (("all", lambda r: True), ("designed", lambda r: "designed" in r[0])):
+        low = [r[4] for r in rows if r[1] < 1 and np.isfinite(r[4]) and keep(r)]
+        if low:
+            print(f"median lower / common-P ρ on the α < 1 plants ({label}): "
+                  f"{statistics.median(low):.3f} ({len(low)} plants, "
+                  f"{sum(x >= 1.2 for x in low)} at >= 1.2)")
     print(f"lower <= upper on every plant: {all(r[5] for r in rows)}")
+    print(f"designed family: {len(skipped)} seeds skipped (no certified static gain)")
     print(f"budget {args.budget:g} s per plant", file=sys.stderr)
 
 

@@ -138,3 +138,17 @@ def test_lower_never_exceeds_upper_on_random_plants():
         assert m.lower <= m.upper
         if m.critical_member is not None:
             _inside_and_unstable(p, k, m)
+
+
+def test_verify_searches_beyond_the_vertex_limit_without_samples():
+    """No vertex enumerated and no sample drawn: coordinate flips and gradient descent from
+    the nominal member still find a member proved unstable, inside the box."""
+    p, k = paper_plant(2), paper_controller(2, 1)
+    v = folmi.verify(p, k, samples=0, vertex_limit=1, budget=0)
+    assert v.vertices_checked == 0 and v.verdict == "violated"
+    assert v.worst_kind.startswith("local search")
+    ce = v.counterexample
+    A, B = np.array(ce["A"]), np.array(ce["B"])
+    assert np.all(p.A.lower <= A) and np.all(A <= p.A.upper)
+    assert np.all(p.B.lower <= B) and np.all(B <= p.B.upper)
+    assert classify_member(A, B, p.C, k, p.alpha).unstable

@@ -30,7 +30,7 @@ from .stability import Verdict, matignon_margins, open_loop
 from .uncertainty import scale_box
 
 __all__ = ["RobustMargin", "CriticalMember", "robust_margin", "Partition", "certify_partition",
-           "member_margin"]
+           "member_margin", "local_search"]
 
 RHO_MAX = 1e3  # ρ searched up to this; beyond, the upper bound is reported as infinite
 
@@ -178,6 +178,43 @@ def _descend(fam: _Family, rho: float, delta: np.ndarray, iters: int = 60) -> tu
             if step < 1e-4:
                 break
     return mu, delta
+
+
+def _flip(fam: _Family, rho: float, delta: np.ndarray) -> np.ndarray:
+    """Greedy coordinate flips: move one δ_i to −1 or +1 at a time, the move that lowers the
+    margin most (2k members per step, batched), until none does."""
+    mu = fam.margins(rho, delta[None])[0]
+    k = fam.k
+    for _ in range(k):
+        cand = np.repeat(delta[None], 2 * k, axis=0)
+        cand[np.arange(k), np.arange(k)] = -1.0
+        cand[k + np.arange(k), np.arange(k)] = 1.0
+        m = fam.margins(rho, cand)
+        i = int(np.argmin(m))
+        if not m[i] < mu:
+            break
+        delta, mu = cand[i], m[i]
+    return delta
+
+
+def local_search(plant: IntervalPlant, controller: Controller, starts, decay: float = 0.0,
+                 flips: bool = False, iters: int = 60) -> list:
+    """Members with a smaller Matignon margin, found from each start (A, B): greedy
+    coordinate flips to the faces of the box (``flips``: for boxes whose vertices are not
+    enumerated), then projected gradient descent over δ in [−1, 1]^k.  The worst member of a
+    box need not be a vertex.  Returns [(margin, A, B)], members inside the box exactly."""
+    fam = _Family(plant, controller, decay)
+    if fam.k == 0:
+        return []
+    out = []
+    for A, B in starts:
+        d = _relative_delta(plant, 1.0, (A, B))
+        if flips:
+            d = _flip(fam, 1.0, d)
+        mu, d = _descend(fam, 1.0, d, iters)
+        As, Bs = fam.members(1.0, d[None])
+        out.append((float(fam.margins(1.0, d[None])[0]), As[0], Bs[0]))
+    return out
 
 
 def _directions(fam: _Family, rng: np.random.Generator, count: int = 4096) -> np.ndarray:

@@ -83,7 +83,7 @@ class Verification:
     counterexample: dict | None
     worst_member: tuple[np.ndarray, np.ndarray] | None = None
     worst_margin: float | None = None
-    worst_kind: str = ""  # "vertex I" or "sample I"
+    worst_kind: str = ""  # "vertex I", "sample I", "nominal" or "local search from ..."
     seconds: float = 0.0
     reason: str | None = None  # inconclusive: "marginal" | "no certificate" | "budget"
     marginal: dict | None = None  # a member that cannot be separated from the boundary
@@ -128,6 +128,7 @@ def open_loop(plant: IntervalPlant) -> Controller:
 
 STREAM = 2**16  # above this many vertices, verify streams them in chunks (bounded memory)
 CONFIRM = 20  # members re-checked exactly when their float margin says unstable
+LOCAL_STARTS = 3  # worst members that start a local search of the margin
 NEAR = 1e-6  # a float margin below this is re-checked exactly too (rounding can hide a sign)
 
 
@@ -370,6 +371,15 @@ def verify(
         candidates.extend(sorted(best, key=lambda c: c[0])[:CONFIRM])
     candidates.append((nominal, "nominal", A0, B0))
     candidates.sort(key=lambda c: c[0])
+    if not plant.is_certain:  # the worst member need not be a vertex or a sample: descend
+        from .margin import local_search
+
+        starts = candidates[:LOCAL_STARTS]
+        found = local_search(plant, controller, [(c[2], c[3]) for c in starts], decay,
+                             flips=not enumerate_vertices)
+        candidates.extend((m, f"local search from {c[1]}", A, B)
+                          for (m, A, B), c in zip(found, starts, strict=True) if m < c[0])
+        candidates.sort(key=lambda c: c[0])
     worst_margin, worst_kind, wA, wB = candidates[0]
 
     counterexample, reason = None, None

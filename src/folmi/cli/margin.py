@@ -70,16 +70,20 @@ def run(args) -> int:
     print("  " + describe_plant(plant))
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print("  scale rho of the box about its midpoint (rho = 1 is the given box)")
-    how = (f"branch and bound, {m.partition.leaves} sub-boxes; one common Lyapunov matrix "
-           f"up to {m.common_p:.6g}" if m.partition is not None
-           else "one common Lyapunov matrix")
+    how = "one common Lyapunov matrix"
+    if m.partition is not None:
+        what = ("zero exclusion (value sets)" if m.partition.method == "zero-exclusion"
+                else "one Lyapunov matrix each")
+        leaves = m.partition.leaves
+        how = (f"{what} on {'the whole box' if leaves == 1 else f'{leaves} sub-boxes'}; "
+               f"one common Lyapunov matrix up to {m.common_p:.6g}")
     print(f"  lower  {m.lower:.6g}   certified ({how})")
     if np.isfinite(m.upper):
         print(f"  upper  {m.upper:.6g}   a member proved unstable in exact arithmetic")
     else:
         print("  upper  none found up to rho = 1000")
     gap = "n/a" if not np.isfinite(m.gap) else f"{100 * m.gap:.2f} %"
-    print(f"  gap    {gap} (tolerance {100 * m.tolerance:g} %), {m.nodes} sub-boxes examined, "
+    print(f"  gap    {gap} (tolerance {100 * m.tolerance:g} %), {m.nodes} boxes examined, "
           f"{m.seconds:.1f} s")
     cm = m.critical_member
     if cm is not None:
