@@ -33,8 +33,12 @@ def run(args) -> int:
         made = f"{a:g}" if isinstance(a, float) else show(repr(a)[:40])
         print(f"  note: the file was made for alpha = {made}, checked at alpha = "
               f"{plant.alpha:g}")
-    what = f"{r.checked} vertices" if cert["kind"] == "vertex-lmi" else "the whole box"
-    if r.checked:
+    what = {"vertex-lmi": f"{r.checked} vertices"}.get(
+        cert["kind"], "the whole box" if r.checked <= 1 else f"{r.checked} sub-boxes")
+    if r.checked and cert["kind"] == "zero-exclusion":
+        print(f"  zero-exclusion on {what}: rigorous value-set test (ball arithmetic) on each, "
+              "and one member proved stable in exact arithmetic")
+    elif r.checked:
         print(f"  {cert['kind']} on {what}: rigorous check (ball arithmetic, Rump's Cholesky "
               f"test), largest shift {fmt(r.bound, '.3e')}")
     if r.holds:

@@ -381,7 +381,8 @@ def print_verification(v) -> None:
         each = ("one rigorous vertex certificate each" if c.kind == "partition-lmi" else
                 "each with no eigenvalue on the stability boundary (value sets, rigorous), "
                 "one member proved stable exactly")
-        print(f"  certificate: {c.kind}, holds: {c.active_vertices} sub-boxes, {each} "
+        where = "the whole box" if c.active_vertices == 1 else f"{c.active_vertices} sub-boxes"
+        print(f"  certificate: {c.kind}, holds: {where}, {each} "
               f"(branch and bound, {c.iterations} sub-boxes examined, "
               f"{fmt(c.seconds, '.2f')} s; one common matrix failed: max eig "
               f"{fmt(c.max_eig, '.3e')})")
