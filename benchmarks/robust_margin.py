@@ -186,7 +186,8 @@ def main() -> None:
         gap = m.upper / m.lower - 1 if m.lower > 0 else np.inf
         lgap = min(m.upper, lmi.upper) / lmi.lower - 1 if lmi.lower > 0 else np.inf
         ratio = m.lower / cp if cp > 0 else np.inf
-        rows.append((name, p.alpha, gap, secs, ratio, m.lower <= m.upper, lgap))
+        rows.append((name, p.alpha, gap, secs, ratio, m.lower <= m.upper, lgap,
+                     m.upper / cp if cp > 0 else np.inf))
         print(f"| {name} | {p.alpha:.2f} | {p.uncertain_entries} | {m.lower:.4f} | "
               f"{m.upper:.4f} | {100 * gap:.2f} % | {secs:.1f} | {cp:.4f} | {rect:.4f} | "
               f"{lmi.lower:.4f} ({100 * lgap:.2f} %) | {ratio:.3f} |", flush=True)
@@ -200,10 +201,12 @@ def main() -> None:
           f"{100 * statistics.median([r[6] for r in rows]):.2f} %")
     for label, keep in (("all", lambda r: True), ("designed", lambda r: "designed" in r[0])):
         low = [r[4] for r in rows if r[1] < 1 and np.isfinite(r[4]) and keep(r)]
+        top = [r[7] for r in rows if r[1] < 1 and np.isfinite(r[7]) and keep(r)]
         if low:
             print(f"median lower / common-P ρ on the α < 1 plants ({label}): "
                   f"{statistics.median(low):.3f} ({len(low)} plants, "
-                  f"{sum(x >= 1.2 for x in low)} at >= 1.2)")
+                  f"{sum(x >= 1.2 for x in low)} at >= 1.2); median upper / common-P ρ, "
+                  f"the most any lower bound can reach: {statistics.median(top):.3f}")
     print(f"lower <= upper on every plant: {all(r[5] for r in rows)}")
     print(f"designed family: {len(skipped)} seeds skipped (no certified static gain)")
     print(f"budget {args.budget:g} s per plant", file=sys.stderr)
