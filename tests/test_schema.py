@@ -153,6 +153,8 @@ def _broken(doc: dict, path: str, value) -> dict:
     node = out
     for key in parents:
         node = node[int(key)] if isinstance(node, list) else node[key]
+    if isinstance(node, list):
+        last = int(last)
     if value is KeyError:
         del node[last]
     else:
@@ -207,6 +209,186 @@ def test_extra_keys_are_allowed(outputs):
     doc["verification"]["certificate"]["new_field"] = [1, 2]
     doc["plant"]["file"] = "somewhere.toml"
     assert errors("verify", doc) == []
+
+
+# ------------------------------------------------------------------ sweep and realize
+
+
+@pytest.fixture(scope="module")
+def sweep_outputs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
+    """folmi sweep --json, small grids: name -> (exit code, summary)."""
+    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("pandas")
+    d = tmp_path_factory.mktemp("sweep")
+    nc1 = table(1, 1)
+    out: dict[str, tuple[int, dict]] = {}
+
+    def run(name: str, argv: list[str]) -> None:
+        path = d / f"{name}.json"
+        code = main(["sweep", *argv, "--quiet", "--json", str(path)])
+        out[name] = (code, json.loads(path.read_text()))
+
+    # the default: a LocalCluster of its own (one worker)
+    run("sweep-design", [EX1, "--orders", "0", "--methods", "paper", "--scale", "0.5,1",
+                         "--samples", "100", "--workers", "1", "--out", str(d / "design.csv")])
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None,
+                                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    try:
+        at = ["--scheduler", cluster.scheduler_address]
+        verify = [EX1, "--task", "verify", "--controller", nc1, "--scale", "1", "--alpha",
+                  "0.7,0.75", "--samples", "50", "--out", str(d / "verify.csv")]
+        run("sweep-verify", [*verify, *at])
+        # method vertex refuses 2^11 vertices above --vertex-limit: an error row (exit 5)
+        run("sweep-error", [EX1, "--orders", "0", "--methods", "vertex", "--vertex-limit",
+                            "1024", "--samples", "0", "--scale", "1", *at,
+                            "--out", str(d / "error.csv")])
+    finally:
+        cluster.close()
+    # every row already there: nothing runs, no cluster is reached
+    run("sweep-resume", [*verify, "--resume", "--scheduler", "tcp://127.0.0.1:9"])
+    return out
+
+
+@pytest.fixture(scope="module")
+def realize_outputs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
+    """folmi realize -o: name -> (exit code, realisation file)."""
+    d = tmp_path_factory.mktemp("realize")
+    gl = ["--method", "grunwald-letnikov", "--dt", "0.01"]
+    runs = {
+        "realize-oustaloup": [EX1, table(1, 1), "--check", "samples:20"],
+        "realize-static": [EX1, table(1, 0), "--check", "nominal"],
+        "realize-matsuda": [EX2, table(2, 2), "--method", "matsuda", "--order", "2",
+                            "--check", "nominal"],
+        "realize-refined": [EX2, table(2, 1), "--method", "oustaloup-refined", "--band",
+                            "1,50", "--check", "none"],
+        "realize-gl": [EX1, table(1, 1), *gl, "--memory-steps", "200"],
+        "realize-gl-static": [EX1, table(1, 0), *gl, "--memory-steps", "5"],
+    }
+    out: dict[str, tuple[int, dict]] = {}
+    for name, argv in runs.items():
+        path = d / f"{name}.json"
+        code = main(["realize", *argv, "-o", str(path)])
+        out[name] = (code, json.loads(path.read_text()))
+    return out
+
+
+@pytest.mark.parametrize("name, code", [("sweep-design", 0), ("sweep-verify", 0),
+                                        ("sweep-error", 5), ("sweep-resume", 0)])
+def test_sweep_summaries_validate(sweep_outputs, name, code):
+    got_code, doc = sweep_outputs[name]
+    assert got_code == code
+    assert errors("sweep", doc) == []
+
+
+def test_sweep_summaries_are_what_the_names_say(sweep_outputs):
+    """The runs exercise the branches of the schema (task, cluster, errors, nothing run)."""
+    docs = {k: doc for k, (_, doc) in sweep_outputs.items()}
+    facts = {k: (d["task"], d["cluster"], d["tasks"], d["ran"], d["kept"], d["errors"])
+             for k, d in docs.items()}
+    assert facts == {"sweep-design": ("design", "local", 2, 2, 0, 0),
+                     "sweep-verify": ("verify", "scheduler", 2, 2, 0, 0),
+                     "sweep-error": ("design", "scheduler", 1, 1, 0, 1),
+                     "sweep-resume": ("verify", "", 2, 0, 2, 0)}
+    assert docs["sweep-design"]["methods"] == ["paper"] and docs["sweep-verify"]["methods"] == []
+    assert docs["sweep-verify"]["alpha"] == [0.7, 0.75] and docs["sweep-verify"]["orders"] == [1]
+    assert docs["sweep-error"]["verdicts"] == {"error": 1}
+    assert (docs["sweep-resume"]["workers"], docs["sweep-resume"]["scheduler"]) == (0, "")
+
+
+@pytest.mark.parametrize("name", ["realize-oustaloup", "realize-static", "realize-matsuda",
+                                  "realize-refined", "realize-gl", "realize-gl-static"])
+def test_realize_files_validate(realize_outputs, name):
+    code, doc = realize_outputs[name]
+    assert code == 0
+    assert errors("realize", doc) == []
+
+
+def test_realize_files_are_what_the_names_say(realize_outputs):
+    """The runs exercise the nulls the schema allows: per method, band and --check."""
+    docs = {k: doc for k, (_, doc) in realize_outputs.items()}
+    nulls = {k: sorted(key for key, v in d.items() if v is None) for k, d in docs.items()}
+    continuous = ["dt", "memory", "memory_steps"]
+    gl = ["band", "inner_error", "nyquist_check", "order", "state_map", "system"]
+    assert nulls == {"realize-oustaloup": continuous, "realize-static": continuous,
+                     "realize-matsuda": continuous,
+                     "realize-refined": sorted([*continuous, "inner_error", "nyquist_check"]),
+                     "realize-gl": gl,
+                     "realize-gl-static": sorted([*gl, "error", "operator_error"])}
+    assert docs["realize-oustaloup"]["nyquist_check"]["members"] == "samples:20"
+    assert docs["realize-matsuda"]["coefficients"]["integrator"]["integrators"] == 1  # α 1.2
+    assert "M" in docs["realize-gl"]["coefficients"]
+    assert "M" not in docs["realize-gl-static"]["coefficients"]  # n_c = 0
+    assert docs["realize-static"]["state_map"] == {"C": [], "D": []}
+
+
+@pytest.mark.parametrize("name, path, value", [
+    ("sweep-design", "folmi_version", KeyError),
+    ("sweep-design", "tasks", KeyError),
+    ("sweep-design", "seconds", KeyError),
+    ("sweep-design", "task", "simulate"),
+    ("sweep-design", "verdicts/certified", "2"),
+    ("sweep-design", "orders", []),
+    ("sweep-design", "orders/0", 0.5),
+    ("sweep-design", "scale/0", -0.5),
+    ("sweep-design", "alpha/0", 2.0),
+    ("sweep-design", "plants", "examples/paper-example-1.toml"),
+    ("sweep-design", "methods", []),  # a design sweep has its methods
+    ("sweep-verify", "methods", ["paper"]),  # a verify sweep has none
+    ("sweep-design", "cluster", "remote"),
+    ("sweep-design", "vertex_limit", 0),
+    ("sweep-error", "errors", -1),
+    ("sweep-resume", "workers", None),
+    ("sweep-resume", "scheduler", None),
+])
+def test_broken_sweep_summaries_are_rejected(sweep_outputs, name, path, value):
+    assert errors("sweep", sweep_outputs[name][1]) == []
+    assert errors("sweep", _broken(sweep_outputs[name][1], path, value)) != []
+
+
+@pytest.mark.parametrize("name, path, value", [
+    ("realize-oustaloup", "folmi_version", KeyError),
+    ("realize-oustaloup", "kind", "folmi-realisation"),
+    ("realize-oustaloup", "method", "tustin"),
+    ("realize-oustaloup", "alpha", 2),
+    ("realize-oustaloup", "states", 9.5),
+    ("realize-oustaloup", "controller/A_C", KeyError),
+    ("realize-oustaloup", "plant/n", KeyError),
+    ("realize-oustaloup", "nyquist_check", KeyError),  # required, even though it may be null
+    ("realize-oustaloup", "nyquist_check/checked", 0),
+    ("realize-oustaloup", "nyquist_check/members", "all"),
+    ("realize-oustaloup", "band", [1.0]),
+    ("realize-oustaloup", "band/0", 0.0),
+    ("realize-oustaloup", "system", None),  # a continuous realisation has its matrices
+    ("realize-oustaloup", "system/A", KeyError),
+    ("realize-oustaloup", "state_map/C", "C"),
+    ("realize-oustaloup", "dt", 0.01),
+    ("realize-oustaloup", "error", None),
+    ("realize-oustaloup", "error/points", "301"),
+    ("realize-oustaloup", "operator_error/max_phase_error_deg", 270.0),
+    ("realize-oustaloup", "coefficients/integrator", KeyError),
+    ("realize-gl", "memory_steps", None),
+    ("realize-gl", "memory_steps", 0),
+    ("realize-gl", "band", [0.01, 100.0]),
+    ("realize-gl", "coefficients/weights", KeyError),
+    ("realize-gl", "nyquist_check", {"members": "nominal", "checked": 1, "unstable": 0,
+                                     "first_unstable": None}),
+])
+def test_broken_realize_files_are_rejected(realize_outputs, name, path, value):
+    assert errors("realize", realize_outputs[name][1]) == []
+    assert errors("realize", _broken(realize_outputs[name][1], path, value)) != []
+
+
+def test_sweep_and_realize_allow_extra_keys(sweep_outputs, realize_outputs):
+    doc = copy.deepcopy(sweep_outputs["sweep-design"][1])
+    doc["new_key"] = 1
+    doc["verdicts"]["maybe"] = 3  # a verdict a later version adds
+    assert errors("sweep", doc) == []
+    doc = copy.deepcopy(realize_outputs["realize-oustaloup"][1])
+    doc["new_key"] = {"x": 1}
+    doc["plant"]["uncertain_entries"] = 6
+    doc["coefficients"]["integrator"]["note"] = "more"
+    assert errors("realize", doc) == []
 
 
 # ------------------------------------------------------------------ the schemas themselves

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["bar"]
+__all__ = ["bar", "status"]
 
 
 class _Silent:
@@ -32,3 +32,42 @@ def bar(total: int | None, desc: str, enabled: bool = True):
 
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False, unit="step",
                 dynamic_ncols=True)
+
+
+class _Lines:
+    """Messages as lines on stderr (not a terminal: logs stay readable)."""
+
+    def __init__(self, prefix: str):
+        self.prefix = prefix
+
+    def __call__(self, message: str) -> None:
+        print(f"{self.prefix}{message}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+class _StatusBar:
+    """One self-updating line on a terminal: step count, elapsed time, latest message."""
+
+    def __init__(self, desc: str):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=None, desc=desc, file=sys.stderr, leave=False, unit="step",
+                         dynamic_ncols=True,
+                         bar_format="{desc}: {n_fmt} steps, {elapsed}{postfix}")
+
+    def __call__(self, message: str) -> None:
+        self._bar.update()
+        self._bar.set_postfix_str(message)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def status(desc: str, enabled: bool = True, prefix: str = ""):
+    """A progress callable: a status bar on a terminal, lines (with ``prefix``) otherwise,
+    nothing when disabled.  Call it with each message; ``close()`` it at the end."""
+    if not enabled:
+        return None
+    return _StatusBar(desc) if sys.stderr.isatty() else _Lines(prefix)

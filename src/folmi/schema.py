@@ -14,6 +14,8 @@ simulate      ``folmi simulate PLANT CONTROLLER --csv CSV --json OUT``
 margin        ``folmi margin PLANT CONTROLLER --json OUT``
 reproduce     ``OUTDIR/results.json`` of ``folmi reproduce OUTDIR``
 certificate   the certificate file of ``folmi verify ... --certificate-out FILE``
+sweep         the run summary of ``folmi sweep PLANT... --out FILE --json OUT``
+realize       the realisation file of ``folmi realize PLANT CONTROLLER -o FILE``
 ============  ===================================================================
 
 The schemas are strict about the keys that the documentation promises (their presence
@@ -38,7 +40,8 @@ from typing import Any
 __all__ = ["COMMANDS", "json_schema", "build_schema"]
 
 #: The documents that have a schema (the names accepted by :func:`json_schema`).
-COMMANDS = ("analyze", "verify", "design", "simulate", "margin", "reproduce", "certificate")
+COMMANDS = ("analyze", "verify", "design", "simulate", "margin", "reproduce", "certificate",
+            "sweep", "realize")
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -55,8 +58,9 @@ def json_schema(command: str) -> dict:
     ----------
     command : str
         One of :data:`COMMANDS`: ``"analyze"``, ``"verify"``, ``"design"``,
-        ``"simulate"``, ``"margin"``, ``"reproduce"`` (its ``results.json``) or
-        ``"certificate"`` (the file of ``verify --certificate-out``).
+        ``"simulate"``, ``"margin"``, ``"reproduce"`` (its ``results.json``),
+        ``"certificate"`` (the file of ``verify --certificate-out``), ``"sweep"`` (the
+        summary of ``sweep --json``) or ``"realize"`` (the file of ``realize -o``).
 
     Returns
     -------
@@ -150,6 +154,9 @@ VERDICTS = ("certified", "violated", "inconclusive")
 CERTIFICATE_KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion",
                      "none")
 DESIGN_STATUS = ("feasible", "infeasible", "solver_error")
+SWEEP_TASKS = ("design", "verify", "margin")  # as folmi.sweep.TASKS (not imported: light)
+SWEEP_CLUSTERS = ("local", "scheduler", "client", "")
+REALIZATION_METHODS = ("oustaloup", "oustaloup-refined", "matsuda", "grunwald-letnikov")
 
 
 def _defs() -> dict[str, dict]:
@@ -295,6 +302,20 @@ def _defs() -> dict[str, dict]:
                            _obj({"zero_exclusion": _int("frequency intervals (informative)")}),
                            _obj({"entry": _int(), "at": _num(), "low": _ref("tree"),
                                  "high": _ref("tree")})]}
+    d["band"] = {"type": "array", "description": "a frequency band [ω_b, ω_h] in rad per "
+                                                 "time unit, 0 < ω_b < ω_h",
+                 "prefixItems": [_num(exclusiveMinimum=0), _num(exclusiveMinimum=0)],
+                 "minItems": 2, "maxItems": 2}
+    d["approximation_error"] = _obj({
+        "band": _ref("band"),
+        "max_gain_error_db": _nullable(_num(minimum=0), "max |20 log10 |K_r/K|| in dB; "
+                                                        "null: not finite"),
+        "max_phase_error_deg": _nullable(_num(minimum=0, maximum=180),
+                                         "max |arg(K_r/K)| in degrees; null: not finite"),
+        "max_relative_error": _nullable(_num(minimum=0), "max ‖K_r − K‖₂ / ‖K‖₂; null: not "
+                                                         "finite"),
+        "points": _int("log-spaced frequencies of the band", 1),
+    }, description="worst error of a realisation over a band (ApproximationError.to_dict())")
     return d
 
 
@@ -403,6 +424,10 @@ def build_schema(command: str) -> dict:
         return _top(command, "folmi reproduce: results.json", _reproduce_body(), defs)
     if command == "certificate":
         return _top(command, "folmi certificate file", _certificate_body(), defs)
+    if command == "sweep":
+        return _top(command, "folmi sweep --json", _sweep_body(), defs)
+    if command == "realize":
+        return _top(command, "folmi realize -o", _realize_body(), defs)
     raise ValueError(f"no JSON schema for {command!r}; valid names: {', '.join(COMMANDS)}")
 
 
@@ -466,6 +491,126 @@ def _certificate_body() -> dict:
          "then": {"required": ["multiplier"],
                   "properties": {"multiplier": {"type": "array", "minItems": 1}}}},
     ]
+    return body
+
+
+def _sweep_body() -> dict:
+    count = _int()
+    body = _obj({
+        "folmi_version": _str(),
+        "task": {"enum": list(SWEEP_TASKS)},
+        "out": _str("the results file (--out), .csv or .parquet"),
+        "plants": {"type": "array", "items": _str(), "minItems": 1,
+                   "description": "the plant files as given, in the order given"},
+        "orders": {"type": "array", "items": _int(), "minItems": 1,
+                   "description": "the controller orders of the grid, sorted (verify, "
+                                  "margin: the controller's order)"},
+        "scale": {"type": "array", "items": _num(minimum=0), "minItems": 1,
+                  "description": "the uncertainty scalings ρ of the grid, sorted"},
+        "alpha": {"type": "array", "items": _num(exclusiveMinimum=0, exclusiveMaximum=2),
+                  "minItems": 1, "description": "the α values of the grid, sorted"},
+        "methods": {"type": "array", "items": _str(minLength=1),
+                    "description": "the synthesis methods (design); [] for verify and margin"},
+        "samples": _int("random members checked per task"),
+        "seed": _int("seed of the random members"),
+        "vertex_limit": _int(minimum=1),
+        "verdicts": {"type": "object", "additionalProperties": count,
+                     "description": "verdict (certified, violated, inconclusive, none, "
+                                    "error) -> number of rows"},
+        "tasks": _int("grid points", 1),
+        "ran": _int("tasks run now"),
+        "kept": _int("rows kept from --out by --resume"),
+        "errors": _int("rows with verdict error (exit 5 when > 0)"),
+        "workers": _int("Dask workers; 0 when nothing ran"),
+        "scheduler": _str("the scheduler's address; \"\" when nothing ran"),
+        "cluster": {"enum": list(SWEEP_CLUSTERS),
+                    "description": "local (a LocalCluster of folmi's), scheduler (--scheduler), "
+                                   "client (the API's client=); \"\" when nothing ran"},
+        "seconds": _SECONDS,
+    }, description="folmi sweep --json: a summary of the run (the rows are in --out)")
+    body["allOf"] = [{
+        "if": {"properties": {"task": {"const": "design"}}},
+        "then": {"properties": {"methods": {"minItems": 1}}},
+        "else": {"properties": {"methods": {"maxItems": 0}}},
+    }]
+    return body
+
+
+def _realize_body() -> dict:
+    gl = REALIZATION_METHODS[-1]
+    pos = _num(exclusiveMinimum=0)
+    system = _obj({"A": _ref("matrix"), "B": _ref("matrix"), "C": _ref("matrix"),
+                   "D": _ref("matrix"), "dt": _num("0: continuous time", minimum=0)},
+                  description="the integer-order state space ξ' = A ξ + B y, u = C ξ + D y")
+    state_map = _obj({"C": _ref("matrix"), "D": _ref("matrix")},
+                     description="x_c ≈ C ξ + D y: the fractional controller state")
+    root = {"type": "array", "items": {"anyOf": [{"type": "number"}, _ref("complex")]}}
+    integrator = _obj({"zeros": root, "poles": root, "gain": _num(),
+                       "integrators": _int("exact integrators s^-q", 0, maximum=1)},
+                      {"A": _ref("matrix"), "B": _ref("matrix"), "C": _ref("matrix"),
+                       "D": _num("a number, not a matrix (single input and output)")},
+                      description="F(s) ≈ s^-α, the model of each fractional integrator")
+    weights = {"type": "array", "items": _num(), "minItems": 2,
+               "description": "w_0 .. w_L, w_j = (−1)^j C(α, j)"}
+    nyquist = _obj({
+        "members": _str("vertices, samples:N or nominal (samples:2000 instead of vertices "
+                        "above 4096 vertices)", pattern="^(vertices|nominal|samples:[0-9]+)$"),
+        "checked": _int("members checked, the nominal one included", 1),
+        "unstable": _int("members whose realised loop is unstable"),
+        "first_unstable": _nullable(_str(), "the first unstable member"),
+    }, description="the realised loop checked by the Nyquist criterion (mixed orders)")
+    body = _obj({
+        "folmi_version": _str(),
+        "kind": {"const": "folmi-realization"},
+        "method": {"enum": list(REALIZATION_METHODS)},
+        "alpha": _num("the controller's order α (the plant's)", exclusiveMinimum=0,
+                      exclusiveMaximum=2),
+        "controller": _ref("controller"),
+        "band": _nullable(_ref("band"), "approximation band; null for grunwald-letnikov"),
+        "order": _nullable(_int("N: 2N+1 poles per controller state"),
+                           "null for grunwald-letnikov"),
+        "dt": _nullable(pos, "sampling time; null for the continuous methods"),
+        "memory_steps": _nullable(_int("L", 1), "null for the continuous methods"),
+        "memory": _nullable(pos, "L dt; null for the continuous methods"),
+        "states": _int("states of the realisation"),
+        "system": _nullable(system, "null for grunwald-letnikov (rebuilt from the "
+                                    "coefficients)"),
+        "state_map": _nullable(state_map, "null for grunwald-letnikov"),
+        "error": _nullable(_ref("approximation_error"), "K_r against K over the band"),
+        "inner_error": _nullable(_ref("approximation_error"), "over the band shrunk by a "
+                                 "decade at each end; null when it is under two decades wide, "
+                                 "and for grunwald-letnikov"),
+        "operator_error": _nullable(_ref("approximation_error"), "F against (jω)^-α over the "
+                                                                 "band"),
+        "coefficients": {"type": "object", "description": "{integrator} (continuous) or "
+                                                          "{weights, dt, memory_steps, M, H} "
+                                                          "(grunwald-letnikov)"},
+        "plant": _obj({"name": _str(), "alpha": _num(exclusiveMinimum=0, exclusiveMaximum=2),
+                       "n": _int(minimum=1), "l": _int(minimum=1), "m": _int(minimum=1)},
+                      description="the plant: name, α and sizes (no uncertain_entries)"),
+        "nyquist_check": _nullable(nyquist, "null with --check none and for "
+                                            "grunwald-letnikov"),
+    }, description="folmi realize -o FILE: a realisation of the fractional controller "
+                   "(Realization.to_dict() with plant and nyquist_check); "
+                   "folmi.load_realization reads it")
+    body["allOf"] = [{
+        "if": {"properties": {"method": {"const": gl}}},
+        "then": {"properties": {
+            "band": {"type": "null"}, "order": {"type": "null"}, "dt": pos,
+            "memory_steps": _int(minimum=1), "memory": pos, "system": {"type": "null"},
+            "state_map": {"type": "null"}, "inner_error": {"type": "null"},
+            "nyquist_check": {"type": "null"},
+            "coefficients": _obj({"weights": weights, "dt": pos, "memory_steps": _int(minimum=1)},
+                                 {"M": _ref("matrix"), "H": _ref("matrix")},
+                                 description="M = (I − dt^α A_C)^-1 and H = dt^α B_C when "
+                                             "n_c > 0")}},
+        "else": {"properties": {
+            "band": _ref("band"), "order": _int(), "dt": {"type": "null"},
+            "memory_steps": {"type": "null"}, "memory": {"type": "null"}, "system": system,
+            "state_map": state_map, "error": _ref("approximation_error"),
+            "operator_error": _ref("approximation_error"),
+            "coefficients": _obj({"integrator": integrator})}},
+    }]
     return body
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 from ..defaults import MAX_GAIN_BOUND, MAX_LMI_MARGIN
@@ -208,18 +207,23 @@ def run(args) -> int:
                          f"got {sm:g}")
     check_verify_budget(plant, orders, args.samples, args.vertex_limit,
                         runs=AUTO_RUNS if args.method == "auto" else 1)
-    options["progress"] = None if args.quiet else (
-        lambda msg: print(f"folmi design: {show(msg)}", file=sys.stderr, flush=True))
+    from ..progress import status
+
     print(f"folmi design: {show(args.plant)}, method {args.method}")
     print("  " + describe_plant(plant))
     results, shown = [], set()
-    for order in orders:
+    for order in orders:  # a status bar on a terminal, lines on stderr otherwise
+        line = status(f"folmi design, n_c = {order}", not args.quiet, prefix="folmi design: ")
+        options["progress"] = None if line is None else (lambda msg, s=line: s(show(msg)))
         try:
             r = design(plant, order, method=args.method, solver=args.solver,
                        samples=args.samples, seed=args.seed, vertex_limit=args.vertex_limit,
                        **options)
         except ValueError as exc:
             raise _option_error(exc, args.plant) from None
+        finally:
+            if line is not None:
+                line.close()
         print_result(r, shown)
         results.append(r)
     if args.controller_out:

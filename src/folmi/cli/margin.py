@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
 from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE, SEARCH_VERTEX_LIMIT
@@ -51,7 +49,9 @@ def run(args) -> int:
             raise InputError(opt, "", f"must be a finite number >= 0, got {val}")
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
-    say = None if args.quiet else (lambda m: print(f"folmi {m}", file=sys.stderr, flush=True))
+    from ..progress import status
+
+    say = status("folmi margin", not args.quiet, prefix="folmi ")
     try:
         m = robust_margin(plant, ctrl, tolerance=args.tolerance, budget=args.budget,
                           seed=args.seed, solver=args.solver,
@@ -63,6 +63,9 @@ def run(args) -> int:
         option = "--stability-margin" if text.startswith("stability_margin") else \
             "--decay" if text.startswith("decay") else "--vertex-limit"
         raise InputError(option, "", text) from None
+    finally:
+        if say is not None:
+            say.close()
     v = verify(plant, ctrl, samples=args.samples, seed=args.seed,
                vertex_limit=args.vertex_limit, solver=args.solver, budget=0,
                stability_margin=args.stability_margin, decay=args.decay)
