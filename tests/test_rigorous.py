@@ -247,3 +247,34 @@ def test_norm_bound_certificate_file_checks():
                                                        v2.certificate))))
     assert check(p2, Controller.static([[-1.0]]), d2).holds
     assert not check(p2, Controller.static([[4.0]]), d2).holds  # a + b k > 0 somewhere
+
+
+@pytest.mark.parametrize("tree", [
+    {"zero_exclusion": -1},
+    {"zero_exclusion": True},
+    {"X": {"real": [[1.0]], "imag": None}},  # a partition-lmi leaf
+    [1, 2],
+    {"entry": 0, "at": 2.0, "low": {"zero_exclusion": 1}},  # a split with one child
+])
+def test_malformed_zero_exclusion_tree_exits_2(tmp_path, capsys, tree):
+    p, k = paper_plant(1), paper_controller(1, 1)
+    d = {"format": "folmi-certificate/1", "kind": "zero-exclusion", "alpha": p.alpha,
+         "tree": tree, "covers": {}, "plant": p.to_dict(), "controller": k.to_dict(),
+         "bounds": {"rigorous": True}}
+    (tmp_path / "c.json").write_text(json.dumps(d))
+    code = main(["check-certificate", str(EXAMPLES / "paper-example-1.toml"),
+                 str(EXAMPLES / "paper-table-1-nc1.toml"), str(tmp_path / "c.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "tree" in err[0]
+
+
+def test_zero_exclusion_file_of_the_given_box(tmp_path, capsys):
+    """A single zero-exclusion leaf certifies the paper's box; the check re-proves it."""
+    p, k = paper_plant(1), paper_controller(1, 1)
+    d = {"format": "folmi-certificate/1", "kind": "zero-exclusion", "alpha": p.alpha,
+         "tree": {"zero_exclusion": 0}, "covers": {}, "plant": p.to_dict(),
+         "controller": k.to_dict(), "bounds": {"rigorous": True}}
+    assert check(p, k, parse(d)).holds
+    assert not check(folmi.uncertainty.scale_box(p, 1.3), k, parse(d)).holds
+    Kbad = Controller(k.A_C, k.B_C, k.C_C, -k.D_C)  # the sign flipped: unstable loop
+    assert not check(p, Kbad, parse(d)).holds

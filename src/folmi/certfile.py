@@ -171,6 +171,11 @@ def _parse_tree(node: Any, src: str, key: str, depth: int, leaf: str = "X") -> d
             raise InputError(src, key + ".zero_exclusion", "expected an integer >= 0 "
                              "(frequency intervals; informative)")
         return {"zero_exclusion": n}
+    if "entry" not in node:
+        other = next((k for k in ("X", "zero_exclusion") if k in node and k != leaf), None)
+        raise InputError(src, key, f"expected a leaf {{{leaf}}} or a split {{entry, at, low, "
+                         "high}" + (f" (a {{{other}}} leaf belongs to another kind)"
+                                    if other else ""))
     entry, at = node.get("entry"), node.get("at")
     if isinstance(entry, bool) or not isinstance(entry, int) or entry < 0:
         raise InputError(src, key + ".entry", "expected an integer >= 0")
