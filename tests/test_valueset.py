@@ -95,3 +95,22 @@ def test_example_1_table_1_box_just_below_the_margin():
     p, k = paper_plant(1), paper_controller(1, 1)
     assert zero_exclusion(scale_box(p, 1.28), k).holds
     assert not zero_exclusion(scale_box(p, 1.29), k).holds
+
+
+def test_chunked_evaluation_gives_the_same_proof(monkeypatch):
+    """Vertices streamed in chunks (as for 2^20 vertices): the same verdict and leaves."""
+    import folmi
+    import folmi.stability as stability
+    import folmi.valueset as valueset
+
+    p, k = paper_plant(1), paper_controller(1, 1)
+    box = scale_box(p, 1.25)  # one common Lyapunov matrix fails here
+    whole = zero_exclusion(box, k)
+    monkeypatch.setattr(valueset, "CHUNK", 2**7)
+    monkeypatch.setattr(valueset, "BLOCK", 2**9)
+    monkeypatch.setattr(stability, "STREAM", 2**8)
+    parts = zero_exclusion(box, k)
+    assert whole.holds and parts.holds and parts.intervals == whole.intervals
+    v = folmi.verify(box, k, samples=100, budget=20)
+    assert v.verdict == "certified" and v.certificate.kind == "zero-exclusion"
+    assert not zero_exclusion(scale_box(p, 1.29), k).holds

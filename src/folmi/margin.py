@@ -354,14 +354,15 @@ LEAF_METHODS = ("zero-exclusion", "vertex-lmi")
 
 def _leaf_zero(sub: IntervalPlant, controller: Controller, solver: str, hint, decay: float):
     """Zero exclusion on one sub-box: (holds, frequency intervals, unstable vertex, scores)."""
+    from .certificates import VertexSource
     from .valueset import zero_exclusion
 
-    Av, Bv = sub.vertices()
-    Acl = closed_loop_batch(Av, Bv, sub.C, controller)
-    mv = matignon_margins(Acl + decay * np.eye(Acl.shape[-1]) if decay else Acl, sub.alpha)
-    if mv.min() < 0:
-        i = int(np.argmin(mv))
-        return False, None, (Av[i], Bv[i]), None
+    src = VertexSource(sub, controller, decay)  # vertices in chunks: bounded memory
+    for idx in src.chunks():
+        mv = matignon_margins(src.get(idx), sub.alpha)
+        if mv.min() < 0:
+            Av, Bv = src.members(idx[int(np.argmin(mv))][None])
+            return False, None, (Av[0], Bv[0]), None
     z = zero_exclusion(sub, controller, decay)
     return z.holds, z.intervals, None, z.scores
 

@@ -166,14 +166,16 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
     box with one certificate per sub-box (branch and bound); else the last attempt."""
     cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay, source, order,
                            progress)
-    if cert.holds or Acl_vertices is None or budget <= 0 or plant.is_certain:
-        return cert
     from .defaults import ZERO_EXCLUSION_VERTEX_LIMIT
+
+    method = "zero-exclusion" if plant.vertex_count <= ZERO_EXCLUSION_VERTEX_LIMIT \
+        else "vertex-lmi"
+    if cert.holds or budget <= 0 or plant.is_certain or (Acl_vertices is None and (
+            source is None or method == "vertex-lmi")):  # one X per leaf: vertices in memory
+        return cert
     from .margin import certify_partition
 
     t0 = time.perf_counter()
-    method = "zero-exclusion" if plant.vertex_count <= ZERO_EXCLUSION_VERTEX_LIMIT \
-        else "vertex-lmi"
     part, nodes, bad = certify_partition(plant, controller, solver, t0 + budget, decay=decay,
                                          progress=progress, method=method)
     kind = "zero-exclusion" if method == "zero-exclusion" else "partition-lmi"
@@ -271,7 +273,7 @@ def verify(
     (every rounding error bounded); when one common matrix fails, branch and bound splits
     the box into sub-boxes with one certificate each, within ``budget`` seconds:
     ``zero-exclusion`` (value sets of the characteristic polynomial on the boundary of the
-    region, :mod:`folmi.valueset`; boxes of up to 2^16 vertices) or ``partition-lmi`` (one
+    region, :mod:`folmi.valueset`; boxes of up to 2^20 vertices) or ``partition-lmi`` (one
     X per sub-box); ``certified`` only then.  Otherwise ``inconclusive``
     with a ``reason``: "marginal" (a member that cannot be separated from the stability
     boundary), "budget" (branch and bound ran out of time) or "no certificate".

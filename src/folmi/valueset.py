@@ -94,12 +94,16 @@ def _basis(omega: np.ndarray, phi: float, N: int) -> tuple[Ball, Ball]:
     return out[0], out[1]
 
 
-def _closed_loops(plant, controller, decay: float) -> Ball:
-    """Balls of the exact closed loops (A_cl + σI) at the box's vertices (V, N, N)."""
+CHUNK = 2**14  # vertices whose closed loops are formed at once
+BLOCK = 2**21  # vertex values p(s, v) evaluated at once (vertices x frequencies)
+
+
+def _closed_loops(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
+                  decay: float) -> Ball:
+    """Balls of the exact closed loops (A_cl + σI) of members (V, n, n), (V, n, l)."""
     from .models import augmented
 
-    Av, Bv = plant.vertices()
-    Ah, Bh, Ch = augmented(Av, Bv, plant.C, controller.order)
+    Ah, Bh, Ch = augmented(Av, Bv, C, controller.order)
     K = ball(controller.matrix())
     Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(K, ball(Ch)))  # eq. (20), exact inputs
     if decay:
@@ -108,19 +112,63 @@ def _closed_loops(plant, controller, decay: float) -> Ball:
     return Acl
 
 
+def _coefficients(plant, controller, decay: float) -> tuple[Ball, float]:
+    """Coefficient balls (V, N + 1) at all 2^k vertices (formed in chunks, so memory stays
+    bounded), and an upper bound of the largest ∞-norm of a vertex closed loop."""
+    k = plant.uncertain_entries
+    mids, rads, row = [], [], 0.0
+    for start in range(0, 2**k, CHUNK):
+        idx = np.arange(start, min(2**k, start + CHUNK), dtype=np.int64)
+        signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0  # bit j: δ_j
+        Av, Bv = plant.members_from_signs(signs)
+        Acl = _closed_loops(Av, Bv, plant.C, controller, decay)
+        c = charpoly_ball(Acl)
+        mids.append(c.mid)
+        rads.append(c.rad)
+        row = max(row, float(np.max(np.sum(Acl.upper_abs, axis=-1))) * INFL)
+    return Ball(np.concatenate(mids), np.concatenate(rads)), row
+
+
+def _blocks(V: int, G: int):
+    step = max(1, BLOCK // max(G, 1))
+    for start in range(0, V, step):
+        yield slice(start, min(V, start + step))
+
+
+def _values(coef: Ball, c: np.ndarray, phi: float, sl: slice) -> tuple[Ball, Ball]:
+    """Balls of Re and Im p(s(c), v) for the vertices in ``sl``: (V_sl, G) each."""
+    N = coef.mid.shape[1] - 1
+    Cr, Ci = _basis(c, phi, N)
+    part = Ball(coef.mid[sl], coef.rad[sl])
+    return bmatmul(part, Cr), bmatmul(part, Ci)
+
+
+def _column(coef: Ball, omega: float, phi: float) -> tuple[Ball, Ball]:
+    """Re and Im p(s(ω), v) at one frequency for every vertex: balls (V, 1)."""
+    w = np.array([omega])
+    parts = [_values(coef, w, phi, sl) for sl in _blocks(coef.mid.shape[0], 1)]
+    return (Ball(np.concatenate([p[0].mid for p in parts]),
+                 np.concatenate([p[0].rad for p in parts])),
+            Ball(np.concatenate([p[1].mid for p in parts]),
+                 np.concatenate([p[1].rad for p in parts])))
+
+
 def _hull_direction(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     """A unit vector u with min_v u·(x_v, y_v) as large as possible (the direction of the
     point of the convex hull closest to 0), or None if 0 lies in the hull."""
-    pts = np.column_stack([x, y])
     best, best_val = None, 0.0
+    pts = np.column_stack([x, y])
     # the minimum over a direction is a concave function of its angle; sample then refine
     ang = np.linspace(0, 2 * np.pi, 256, endpoint=False)
     for _ in range(4):
-        U_ = np.column_stack([np.cos(ang), np.sin(ang)])
-        vals = (pts @ U_.T).min(axis=0)
+        cs, sn = np.cos(ang), np.sin(ang)
+        dirs = np.vstack([cs, sn])
+        vals = np.full(len(ang), np.inf)
+        for sl in _blocks(len(x), len(ang)):
+            vals = np.minimum(vals, (pts[sl] @ dirs).min(axis=0))
         i = int(np.argmax(vals))
         if vals[i] > best_val:
-            best_val, best = vals[i], U_[i]
+            best_val, best = vals[i], np.array([cs[i], sn[i]])
         step = ang[1] - ang[0] if len(ang) > 1 else 0.0
         ang = np.linspace(ang[i] - step, ang[i] + step, 33)
     return best
@@ -133,17 +181,16 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
     ``plant``: the box (its vertices are the exact bounds); ``decay`` σ >= 0 tests the
     eigenvalues of A_cl + σI; ``alpha`` overrides the plant's order (a stability margin).
     Together with one stable member, ``holds`` proves the whole box robustly stable.
+    Memory is bounded: vertices are handled in chunks (2^20 vertices take about 100 MB).
     """
     alpha = plant.alpha if alpha is None else float(alpha)
-    Acl = _closed_loops(plant, controller, decay)
-    V, N, _ = Acl.mid.shape
-    coef = charpoly_ball(Acl)
-    cabs = coef.upper_abs  # (V, N + 1)
-    K = cabs.max(axis=0) * INFL  # |c_k(δ)| <= K_k on the box (convex combinations)
-    row = np.max(np.sum(Acl.upper_abs, axis=-1), axis=-1) * INFL  # ‖A_cl,v‖_∞ upper bound
-    R = float(min(row.max(), max(1.0, K[:N].sum()))) * (1 + 1e-9) + 1e-300
+    coef, row = _coefficients(plant, controller, decay)
+    V, N = coef.mid.shape[0], coef.mid.shape[1] - 1
+    K = coef.upper_abs.max(axis=0) * INFL  # |c_k(δ)| <= K_k on the box (convex combinations)
+    R = float(min(row, max(1.0, K[:N].sum()))) * (1 + 1e-9) + 1e-300
     phi = alpha * np.pi / 2
     kk = np.arange(N + 1)
+    centre = Ball(coef.mid.mean(axis=0)[None], np.zeros((1, N + 1)))  # p at the box centre
 
     def dbound(b: np.ndarray) -> np.ndarray:  # Σ_k k K_k b^{k−1} >= |∂p/∂ω| on [0, b]
         return (K[1:, None] * kk[1:, None] * b[None, :] ** (kk[1:, None] - 1)).sum(0) \
@@ -155,23 +202,25 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
     for _ in range(MAX_ROUNDS):
         c = (lo + hi) / 2
         h = np.maximum(c - lo, hi - c) * (1 + 4 * U)
-        Cr, Ci = _basis(c, phi, N)
-        Pr, Pi = bmatmul(coef, Cr), bmatmul(coef, Ci)  # (V, G): p(s(c), v) in balls
-        ur, ui = Pr.mid.mean(axis=0), Pi.mid.mean(axis=0)  # p at the box centre
+        cr, ci = _values(centre, c, phi, slice(0, 1))
+        ur, ui = cr.mid[0], ci.mid[0]
         nrm = np.hypot(ur, ui)
-        nrm = np.where(nrm > 0, nrm, 1.0)
-        ur, ui = ur / nrm, ui / nrm
+        nrm = np.where(nrm > 0, nrm * (1 + 4 * U), 1.0)
+        ur, ui = ur / nrm, ui / nrm  # |u| <= 1
+        marg = np.full(len(c), np.inf)
+        for sl in _blocks(V, len(c)):
+            Pr, Pi = _values(coef, c, phi, sl)  # balls of p(s(c), v)
+            marg = np.minimum(marg, _margins(Pr, Pi, ur, ui))
         need = h * dbound(hi) + 1e-300
-        marg = _margins(Pr, Pi, ur, ui)
         bad = marg <= need
         for g in np.flatnonzero(bad & (marg <= 0.5 * need)):  # try the best direction
-            u = _hull_direction(Pr.mid[:, g], Pi.mid[:, g])
+            Pr, Pi = _column(coef, float(c[g]), phi)
+            u = _hull_direction(Pr.mid[:, 0], Pi.mid[:, 0])
             if u is None:  # 0 in the hull of the vertex values at ω = c: no interval helps
-                return _fail(plant, Pr.mid[:, g] + 1j * Pi.mid[:, g], float(c[g]),
+                return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]),
                              done + int(np.count_nonzero(bad)), R)
-            m = _margins(Ball(Pr.mid[:, g:g + 1], Pr.rad[:, g:g + 1]),
-                         Ball(Pi.mid[:, g:g + 1], Pi.rad[:, g:g + 1]),
-                         np.array([u[0] / (1 + 4 * U)]), np.array([u[1] / (1 + 4 * U)]))[0]
+            m = _margins(Pr, Pi, np.array([u[0] / (1 + 4 * U)]),
+                         np.array([u[1] / (1 + 4 * U)]))[0]
             if m > need[g]:
                 bad[g] = False
         done += int(np.count_nonzero(~bad))
@@ -182,10 +231,13 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
         stuck = hi - lo <= 1e-12 * np.maximum(hi, 1.0)
         if stuck.any() or done + 2 * len(lo) > max_intervals:
             g = int(idx[np.argmax(stuck)]) if stuck.any() else int(idx[np.argmin(marg[idx])])
-            return _fail(plant, Pr.mid[:, g] + 1j * Pi.mid[:, g], float(c[g]), done + len(lo), R)
+            Pr, Pi = _column(coef, float(c[g]), phi)
+            return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]),
+                         done + len(lo), R)
         lo, hi = np.concatenate([lo, cb]), np.concatenate([cb, hi])
     g = int(np.argmin(marg))
-    return _fail(plant, Pr.mid[:, g] + 1j * Pi.mid[:, g], float(c[g]), done + len(lo), R)
+    Pr, Pi = _column(coef, float(c[g]), phi)
+    return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]), done + len(lo), R)
 
 
 def _margins(Pr: Ball, Pi: Ball, ur: np.ndarray, ui: np.ndarray) -> np.ndarray:
