@@ -149,6 +149,19 @@ def large_case() -> None:
                         if ln.strip().startswith("verdict:")), "?")
         print(f"`folmi verify {pf} {cf} {' '.join(extra)}`: 2^20 vertices, {wall:.1f} s, "
               f"peak RSS so far {rss:.0f} MB, exit {proc.returncode}, verdict {verdict}")
+    # a 2^20-vertex box that one common Lyapunov matrix does not certify: zero exclusion
+    pf, cf = "benchmarks/data/bench-plant-2e20-zero.toml", "examples/paper-table-1-nc1.toml"
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "folmi", "verify", pf, cf], cwd=ROOT,
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    kind = next((ln.split(":")[1].split(",")[0].strip() for ln in proc.stdout.splitlines()
+                 if ln.strip().startswith("certificate:")), "?")
+    verdict = next((ln.split(":")[1].strip() for ln in proc.stdout.splitlines()
+                    if ln.strip().startswith("verdict:")), "?")
+    print(f"`folmi verify {pf} {cf}`: 2^20 vertices, {wall:.1f} s, peak RSS so far "
+          f"{rss:.0f} MB, exit {proc.returncode}, verdict {verdict}, certificate {kind}")
 
 
 def main() -> None:

@@ -139,8 +139,10 @@ def _values(coef: Ball, c: np.ndarray, phi: float, sl: slice) -> tuple[Ball, Bal
     """Balls of Re and Im p(s(c), v) for the vertices in ``sl``: (V_sl, G) each."""
     N = coef.mid.shape[1] - 1
     Cr, Ci = _basis(c, phi, N)
-    part = Ball(coef.mid[sl], coef.rad[sl])
-    return bmatmul(part, Cr), bmatmul(part, Ci)
+    G = len(c)
+    both = Ball(np.concatenate([Cr.mid, Ci.mid], axis=1), np.concatenate([Cr.rad, Ci.rad], 1))
+    P = bmatmul(Ball(coef.mid[sl], coef.rad[sl]), both)  # one product for Re and Im
+    return Ball(P.mid[:, :G], P.rad[:, :G]), Ball(P.mid[:, G:], P.rad[:, G:])
 
 
 def _column(coef: Ball, omega: float, phi: float) -> tuple[Ball, Ball]:
@@ -154,24 +156,36 @@ def _column(coef: Ball, omega: float, phi: float) -> tuple[Ball, Ball]:
 
 
 def _hull_direction(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
-    """A unit vector u with min_v u·(x_v, y_v) as large as possible (the direction of the
-    point of the convex hull closest to 0), or None if 0 lies in the hull."""
-    best, best_val = None, 0.0
+    """A unit vector u with min_v u·(x_v, y_v) as large as possible: the direction of the
+    point of the convex hull of the points closest to 0; None if 0 lies in the hull.  (Only
+    the choice of u depends on this; the margin it gives is re-evaluated rigorously.)"""
     pts = np.column_stack([x, y])
-    # the minimum over a direction is a concave function of its angle; sample then refine
-    ang = np.linspace(0, 2 * np.pi, 256, endpoint=False)
-    for _ in range(4):
-        cs, sn = np.cos(ang), np.sin(ang)
-        dirs = np.vstack([cs, sn])
-        vals = np.full(len(ang), np.inf)
-        for sl in _blocks(len(x), len(ang)):
-            vals = np.minimum(vals, (pts[sl] @ dirs).min(axis=0))
-        i = int(np.argmax(vals))
-        if vals[i] > best_val:
-            best_val, best = vals[i], np.array([cs[i], sn[i]])
-        step = ang[1] - ang[0] if len(ang) > 1 else 0.0
-        ang = np.linspace(ang[i] - step, ang[i] + step, 33)
-    return best
+    try:
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            ring = pts[ConvexHull(pts).vertices]  # counter-clockwise
+        except (QhullError, ValueError):  # collinear or too few points: all of them
+            ring = pts[np.unique(pts, axis=0, return_index=True)[1]]
+            if len(ring) > 1:
+                d = ring[-1] - ring[0]
+                ring = ring[np.argsort(ring @ d)][[0, -1]]  # a segment's two ends
+    except ImportError:  # pragma: no cover - scipy is a dependency
+        ring = pts
+    a, b = ring, np.roll(ring, -1, axis=0)
+    e = b - a
+    if len(ring) >= 3 and np.all(a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0] > 0):
+        return None  # 0 strictly left of every counter-clockwise edge: inside the hull
+    ee = np.einsum("ij,ij->i", e, e)
+    t = np.clip(np.where(ee > 0, -np.einsum("ij,ij->i", a, e) / np.where(ee > 0, ee, 1), 0),
+                0, 1)
+    q = a + t[:, None] * e  # the nearest point of each edge
+    nq = np.hypot(q[:, 0], q[:, 1])
+    i = int(np.argmin(nq))
+    if not nq[i] > 0:
+        return None
+    u = q[i] / nq[i]
+    return u if (pts @ u).min() > 0 else None
 
 
 def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = None,
@@ -198,19 +212,24 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
 
     edges = np.linspace(0.0, R, 65)
     lo, hi = edges[:-1], edges[1:]
+    inherited = np.full((len(lo), 2), np.nan)  # a hull direction found for the parent
     done = 0
     for _ in range(MAX_ROUNDS):
         c = (lo + hi) / 2
         h = np.maximum(c - lo, hi - c) * (1 + 4 * U)
         cr, ci = _values(centre, c, phi, slice(0, 1))
-        ur, ui = cr.mid[0], ci.mid[0]
-        nrm = np.hypot(ur, ui)
-        nrm = np.where(nrm > 0, nrm * (1 + 4 * U), 1.0)
-        ur, ui = ur / nrm, ui / nrm  # |u| <= 1
-        marg = np.full(len(c), np.inf)
+        dirs = [_unit(cr.mid[0], ci.mid[0])]  # the centre's value, and the parent's choice
+        has = ~np.isnan(inherited[:, 0])
+        if has.any():
+            dirs.append((np.where(has, inherited[:, 0], 0.0), np.where(has, inherited[:, 1], 0.0)))
+        margs = [np.full(len(c), np.inf) for _ in dirs]
         for sl in _blocks(V, len(c)):
             Pr, Pi = _values(coef, c, phi, sl)  # balls of p(s(c), v)
-            marg = np.minimum(marg, _margins(Pr, Pi, ur, ui))
+            for m, (ur, ui) in zip(margs, dirs, strict=True):
+                np.minimum(m, _margins(Pr, Pi, ur, ui), out=m)
+        marg = np.max(margs, axis=0)
+        best = np.where((np.argmax(margs, axis=0) == 1)[:, None],
+                        np.column_stack(dirs[-1]), inherited)
         need = h * dbound(hi) + 1e-300
         bad = marg <= need
         for g in np.flatnonzero(bad & (marg <= 0.5 * need)):  # try the best direction
@@ -219,15 +238,16 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
             if u is None:  # 0 in the hull of the vertex values at ω = c: no interval helps
                 return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]),
                              done + int(np.count_nonzero(bad)), R)
-            m = _margins(Pr, Pi, np.array([u[0] / (1 + 4 * U)]),
-                         np.array([u[1] / (1 + 4 * U)]))[0]
-            if m > need[g]:
+            u = u / (1 + 4 * U)  # |u| <= 1
+            best[g] = u
+            if _margins(Pr, Pi, u[:1], u[1:])[0] > need[g]:
                 bad[g] = False
         done += int(np.count_nonzero(~bad))
         if not bad.any():
             return ZeroExclusion(True, done, R)
         idx = np.flatnonzero(bad)
         lo, hi, cb = lo[idx], hi[idx], c[idx]
+        inherited = np.concatenate([best[idx], best[idx]])
         stuck = hi - lo <= 1e-12 * np.maximum(hi, 1.0)
         if stuck.any() or done + 2 * len(lo) > max_intervals:
             g = int(idx[np.argmax(stuck)]) if stuck.any() else int(idx[np.argmin(marg[idx])])
@@ -238,6 +258,14 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
     g = int(np.argmin(marg))
     Pr, Pi = _column(coef, float(c[g]), phi)
     return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]), done + len(lo), R)
+
+
+def _unit(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) / |(x, y)|, shrunk so that |u| <= 1 despite rounding ((1, 0) for 0)."""
+    nrm = np.hypot(x, y)
+    zero = ~(nrm > 0)
+    nrm = np.where(zero, 1.0, nrm * (1 + 4 * U))
+    return np.where(zero, 1.0, x) / nrm, np.where(zero, 0.0, y) / nrm
 
 
 def _margins(Pr: Ball, Pi: Ball, ur: np.ndarray, ui: np.ndarray) -> np.ndarray:
