@@ -58,9 +58,12 @@ def test_oscillator_margin_brackets_the_analytic_value():
 
 def test_paper_table_1_margin_is_above_one():
     p, k = paper_plant(1), paper_controller(1, 1)
-    m = robust_margin(p, k, budget=15)
+    m = robust_margin(p, k, budget=30)
     assert 1 <= m.lower <= m.upper and m.verdict == "certified"
     _inside_and_unstable(p, k, m)
+    # bracketed within the 1 % tolerance, far above one common Lyapunov matrix (about 1.0)
+    assert m.upper / m.lower - 1 < 0.01 and m.lower > 1.2 * m.common_p
+    assert m.to_dict()["lower_certificate"] == "zero-exclusion"
 
 
 @pytest.mark.parametrize("nc", [0, 1])

@@ -96,7 +96,17 @@ class RobustMargin:
                 "common_p": self.common_p, "nodes": self.nodes,
                 "seconds": round(self.seconds, 4), "verdict": str(self.verdict),
                 "gap": None if not np.isfinite(self.gap) else self.gap,
-                "partition_leaves": self.partition.leaves if self.partition else 0}
+                "partition_leaves": self.partition.leaves if self.partition else 0,
+                "lower_certificate": self.lower_certificate}
+
+    @property
+    def lower_certificate(self) -> str:
+        """What proves ``lower``: vertex-lmi (one common X), zero-exclusion or partition-lmi
+        (a partition with one X per leaf), none (lower = 0)."""
+        if self.partition is not None:
+            return "zero-exclusion" if self.partition.method == "zero-exclusion" \
+                else "partition-lmi"
+        return "vertex-lmi" if self.lower > 0 else "none"
 
 
 # ---------------------------------------------------------------- members of a scaled box

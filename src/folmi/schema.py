@@ -291,6 +291,8 @@ def _defs() -> dict[str, dict]:
                     "description": "for the given box: certified when lower >= 1, violated "
                                    "when upper <= 1"},
         "common_p": _num(minimum=0), "gap": _nullable(_num()), "partition_leaves": _int(),
+        "lower_certificate": {"enum": ["vertex-lmi", "zero-exclusion", "partition-lmi", "none"],
+                              "description": "what proves lower"},
     }, description="the robust stability margin (RobustMargin.to_dict())")
     d["lyapunov"] = _obj({"real": _ref("matrix"),
                           "imag": _nullable(_ref("matrix"), "null for a real X")},
