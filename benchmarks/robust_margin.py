@@ -19,8 +19,11 @@ the gain of the zero-exclusion leaves is measured, not asserted.
 Plants: the paper's two examples with Table 1 / Table 2 controllers; seeded random plants
 built around a stable nominal loop (``random-*``); and seeded random 3-state plants with
 every entry of A uncertain whose static gain was designed and certified by ``folmi.design``
-(``designed-*``; the seeds where no certified gain was found are skipped and counted).
-Usage: python benchmarks/robust_margin.py [--budget SECONDS] [--plants N] [--designed N].
+(``designed-*``; the seeds where no certified gain was found are skipped and counted); and
+the plants of ``benchmarks/design_suite.py`` (unstable nominal, n = 2..4, l, m in {1, 2},
+seeds 0, 1, ...) with the static gain ``folmi.design`` certifies (``suite-*``).
+Usage: python benchmarks/robust_margin.py [--budget SECONDS] [--plants N] [--designed N]
+[--suite N].
 """
 
 from __future__ import annotations
@@ -145,6 +148,26 @@ def designed(count: int, skipped: list):
         yield p.name, p, r.controller
 
 
+def suite(count: int, skipped: list):
+    """design_suite's plants (seeds 0, 1, ...) with a certified static gain."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from design_suite import random_plant
+
+    made = 0
+    for seed in range(40 * max(count, 1)):
+        if made >= count:
+            break
+        p = random_plant(seed)
+        if p.vertex_count > 4096:
+            continue
+        r = folmi.design(p, 0)
+        if r.controller is None or r.verdict != "certified":
+            skipped.append(f"suite-{seed}")
+            continue
+        made += 1
+        yield f"suite-{seed}", p, r.controller
+
+
 def cases(count: int):
     for t in (1, 2):
         p = folmi.load_plant(ROOT / f"examples/paper-example-{t}.toml")
@@ -168,6 +191,7 @@ def main() -> None:
     ap.add_argument("--budget", type=float, default=60.0)
     ap.add_argument("--plants", type=int, default=20)
     ap.add_argument("--designed", type=int, default=8)
+    ap.add_argument("--suite", type=int, default=20)
     args = ap.parse_args()
     rows = []
     skipped: list = []
@@ -176,7 +200,8 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     import itertools
 
-    for name, p, k in itertools.chain(cases(args.plants), designed(args.designed, skipped)):
+    for name, p, k in itertools.chain(cases(args.plants), designed(args.designed, skipped),
+                                      suite(args.suite, skipped)):
         t0 = time.perf_counter()
         m = robust_margin(p, k, budget=args.budget)
         secs = time.perf_counter() - t0
@@ -199,7 +224,8 @@ def main() -> None:
           f"{100 * statistics.median(gaps):.2f} %; largest {100 * max(gaps):.2f} %")
     print(f"with one X per leaf instead (same budget): {lwithin} of {len(rows)}; median gap "
           f"{100 * statistics.median([r[6] for r in rows]):.2f} %")
-    for label, keep in (("all", lambda r: True), ("designed", lambda r: "designed" in r[0])):
+    for label, keep in (("all", lambda r: True), ("designed", lambda r: "designed" in r[0]),
+                        ("suite", lambda r: r[0].startswith("suite"))):
         low = [r[4] for r in rows if r[1] < 1 and np.isfinite(r[4]) and keep(r)]
         top = [r[7] for r in rows if r[1] < 1 and np.isfinite(r[7]) and keep(r)]
         if low:
@@ -208,7 +234,8 @@ def main() -> None:
                   f"{sum(x >= 1.2 for x in low)} at >= 1.2); median upper / common-P ρ, "
                   f"the most any lower bound can reach: {statistics.median(top):.3f}")
     print(f"lower <= upper on every plant: {all(r[5] for r in rows)}")
-    print(f"designed family: {len(skipped)} seeds skipped (no certified static gain)")
+    print(f"designed and suite families: {len(skipped)} seeds skipped (no certified static "
+          "gain)")
     print(f"budget {args.budget:g} s per plant", file=sys.stderr)
 
 
