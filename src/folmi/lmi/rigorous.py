@@ -81,7 +81,7 @@ def bmatmul(a: Ball, b: Ball) -> Ball:
     k = a.mid.shape[-1]
     m = a.mid @ b.mid
     am, bm = np.abs(a.mid), np.abs(b.mid)
-    r = am @ b.rad + a.rad @ (bm + b.rad) + gamma(k) * (am @ bm)
+    r = am @ (b.rad + gamma(k) * bm) + a.rad @ (bm + b.rad)  # two products, not three
     return Ball(m, r * INFL + (k + 1) * ETA)
 
 
