@@ -4,13 +4,18 @@ For each plant and order: the certified robust margin (folmi.robust_margin, lowe
 of the default design (`objective="first"`) and of `objective="margin"`, and the largest
 decay rate σ reached by `objective="decay"` against the default design's certified σ
 (bisection with verify(decay=σ)). Also: does every method's spec verdict agree with an
-independent check of the returned controller? Usage: python benchmarks/objectives.py
-[--budget SECONDS]
+independent check of the returned controller.  ``--suite N`` adds the first N plant/order
+pairs of ``benchmarks/design_suite.py`` (its seeded random plants, n_c in {0, 1}) whose
+default design is certified, and prints the median ratio over all certified pairs.
+Usage: python benchmarks/objectives.py [--budget SECONDS] [--suite N]
+[--objective-budget SECONDS]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -39,27 +44,56 @@ def certified_decay(plant, ctrl, hi: float = 8.0) -> float:
     return lo
 
 
+def suite_pairs(count: int):
+    """The first ``count`` (plant, n_c) of design_suite's plants with a certified default."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from design_suite import plants
+
+    made = 0
+    for p in plants(4 * count + 8)[2:]:  # the paper's examples are in CASES already
+        for nc in (0, 1):
+            if made >= count:
+                return
+            if p.vertex_count > 4096:
+                continue
+            r0 = folmi.design(p, nc, samples=1000)
+            if r0.controller is not None and r0.verdict == "certified":
+                made += 1
+                yield p, nc, r0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--budget", type=float, default=20.0, help="seconds per robust margin")
+    ap.add_argument("--suite", type=int, default=0, help="design-suite pairs to add")
+    ap.add_argument("--objective-budget", type=float, default=120.0,
+                    help="seconds per objective search")
     args = ap.parse_args()
     print("| plant | n_c | default: lower ρ | objective margin: lower ρ | ratio | default σ | "
           "objective decay σ | seconds |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
-    for pf, nc in CASES:
-        p = folmi.load_plant(ROOT / pf)
+    ratios = []
+    pairs = [(folmi.load_plant(ROOT / pf), nc, None) for pf, nc in CASES]
+    for p, nc, r0 in [*pairs, *suite_pairs(args.suite)]:
         t0 = time.perf_counter()
-        r0 = folmi.design(p, nc, samples=1000)
-        rm = folmi.design(p, nc, samples=1000, objective="margin", objective_budget=120)
-        rd = folmi.design(p, nc, samples=1000, objective="decay", objective_budget=120,
-                          gain_bound=50.0)
+        r0 = r0 or folmi.design(p, nc, samples=1000)
+        rm = folmi.design(p, nc, samples=1000, objective="margin",
+                          objective_budget=args.objective_budget)
+        rd = folmi.design(p, nc, samples=1000, objective="decay",
+                          objective_budget=args.objective_budget, gain_bound=50.0)
         m0 = robust_margin(p, r0.controller, budget=args.budget).lower if r0.controller else 0
         mm = robust_margin(p, rm.controller, budget=args.budget).lower if rm.controller else 0
         s0 = certified_decay(p, r0.controller) if r0.controller else 0.0
         sd = rd.details.get("objective", {}).get("value", 0.0) if rd.controller else 0.0
         ratio = mm / m0 if m0 else float("inf")
+        if r0.verdict == "certified" and m0 > 0:
+            ratios.append(ratio)
         print(f"| {p.name} | {nc} | {m0:.4f} | {mm:.4f} | {ratio:.2f} | {s0:.4f} | {sd:.4f} | "
               f"{time.perf_counter() - t0:.0f} |", flush=True)
+    if ratios:
+        print(f"\nmedian objective-margin / default lower ρ over {len(ratios)} certified "
+              f"pairs: {statistics.median(ratios):.2f} (objective budget "
+              f"{args.objective_budget:g} s)")
     print()
     agree = total = 0
     for pf, nc in CASES[:2]:
