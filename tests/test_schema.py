@@ -459,3 +459,29 @@ def test_schema_docstring_examples():
 
     result = doctest.testmod(folmi.schema)
     assert result.attempted >= 5 and result.failed == 0
+
+
+def test_zero_exclusion_outputs_validate(tmp_path, capsys):
+    """verify JSON and the certificate file of a zero-exclusion certificate (Example 1's box
+    scaled by 1.25, where one common Lyapunov matrix fails), and margin JSON."""
+    from folmi.uncertainty import scale_box
+
+    p = scale_box(folmi.load_plant(EXAMPLES / "paper-example-1.toml"), 1.25)
+    pf = tmp_path / "wide.toml"
+    pf.write_text(dump_plant_toml(p))
+    k = str(EXAMPLES / "paper-table-1-nc1.toml")
+    out, cert = tmp_path / "v.json", tmp_path / "c.json"
+    assert main(["verify", str(pf), k, "--samples", "200", "--quiet", "--json", str(out),
+                 "--certificate-out", str(cert)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["verification"]["certificate"]["kind"] == "zero-exclusion"
+    assert errors("verify", doc) == []
+    assert errors("certificate", json.loads(cert.read_text())) == []
+    bad = json.loads(cert.read_text())
+    bad.pop("tree")
+    assert errors("certificate", bad)  # the tree is required for this kind
+    assert main(["margin", str(pf), k, "--samples", "200", "--quiet", "--json",
+                 str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["margin"]["lower_certificate"] == "zero-exclusion" and errors("margin", doc) == []
+    capsys.readouterr()

@@ -237,7 +237,7 @@ def _defs() -> dict[str, dict]:
         "if": {"properties": {"verdict": {"const": "certified"}}},
         "then": {"properties": {"certificate": {
             "properties": {"holds": {"const": True},
-                           "kind": {"enum": list(CERTIFICATE_KINDS[:3])}}}}},
+                           "kind": {"enum": list(CERTIFICATE_KINDS[:4])}}}}},
     }, {
         "if": {"properties": {"verdict": {"const": "violated"}}},
         "then": {"properties": {"counterexample": _ref("counterexample")}},
