@@ -114,3 +114,22 @@ def test_chunked_evaluation_gives_the_same_proof(monkeypatch):
     v = folmi.verify(box, k, samples=100, budget=20)
     assert v.verdict == "certified" and v.certificate.kind == "zero-exclusion"
     assert not zero_exclusion(scale_box(p, 1.29), k).holds
+
+
+def test_octagon_filter_keeps_the_convex_hull():
+    """Akl-Toussaint pre-filtering (for large vertex sets) does not change the hull."""
+    from scipy.spatial import ConvexHull
+
+    from folmi.valueset import _outside_octagon
+
+    rng = np.random.default_rng(0)
+    reduced = 0
+    for t in range(40):
+        pts = rng.normal(size=(5000, 2)) @ rng.normal(size=(2, 2)) + rng.normal(size=2)
+        if t % 3 == 0:
+            pts = np.round(pts, 1)  # duplicates and collinear points
+        kept = _outside_octagon(pts)
+        reduced += len(kept) < len(pts) / 4
+        hull = {tuple(p) for p in pts[ConvexHull(pts).vertices]}
+        assert hull == {tuple(p) for p in kept[ConvexHull(kept).vertices]}
+    assert reduced >= 30

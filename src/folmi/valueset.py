@@ -95,7 +95,7 @@ def _basis(omega: np.ndarray, phi: float, N: int) -> tuple[Ball, Ball]:
 
 
 CHUNK = 2**14  # vertices whose closed loops are formed at once
-BLOCK = 2**21  # vertex values p(s, v) evaluated at once (vertices x frequencies)
+BLOCK = 2**19  # vertex values p(s, v) evaluated at once (vertices x frequencies)
 
 
 def _closed_loops(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
@@ -112,21 +112,27 @@ def _closed_loops(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
     return Acl
 
 
-def _coefficients(plant, controller, decay: float) -> tuple[Ball, float]:
+def _coefficients(plant, controller, decay: float) -> tuple[Ball, np.ndarray, float]:
     """Coefficient balls (V, N + 1) at all 2^k vertices (formed in chunks, so memory stays
-    bounded), and an upper bound of the largest ∞-norm of a vertex closed loop."""
+    bounded), upper bounds K_k of max_v |c_k(v)|, and one of the largest ∞-norm of a vertex
+    closed loop."""
     k = plant.uncertain_entries
-    mids, rads, row = [], [], 0.0
-    for start in range(0, 2**k, CHUNK):
-        idx = np.arange(start, min(2**k, start + CHUNK), dtype=np.int64)
+    V = 2**k
+    mid = rad = None
+    K, row = None, 0.0
+    for start in range(0, V, CHUNK):
+        idx = np.arange(start, min(V, start + CHUNK), dtype=np.int64)
         signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0  # bit j: δ_j
         Av, Bv = plant.members_from_signs(signs)
         Acl = _closed_loops(Av, Bv, plant.C, controller, decay)
         c = charpoly_ball(Acl)
-        mids.append(c.mid)
-        rads.append(c.rad)
+        if mid is None:
+            mid, rad = np.empty((V, c.mid.shape[1])), np.empty((V, c.mid.shape[1]))
+            K = np.zeros(c.mid.shape[1])
+        mid[idx[0]:idx[-1] + 1], rad[idx[0]:idx[-1] + 1] = c.mid, c.rad
+        K = np.maximum(K, c.upper_abs.max(axis=0))
         row = max(row, float(np.max(np.sum(Acl.upper_abs, axis=-1))) * INFL)
-    return Ball(np.concatenate(mids), np.concatenate(rads)), row
+    return Ball(mid, rad), K * INFL, row
 
 
 def _blocks(V: int, G: int):
@@ -160,18 +166,19 @@ def _hull_direction(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     point of the convex hull of the points closest to 0; None if 0 lies in the hull.  (Only
     the choice of u depends on this; the margin it gives is re-evaluated rigorously.)"""
     pts = np.column_stack([x, y])
+    cand = _outside_octagon(pts) if len(pts) > 4096 else pts
     try:
         from scipy.spatial import ConvexHull, QhullError
 
         try:
-            ring = pts[ConvexHull(pts).vertices]  # counter-clockwise
+            ring = cand[ConvexHull(cand).vertices]  # counter-clockwise
         except (QhullError, ValueError):  # collinear or too few points: all of them
-            ring = pts[np.unique(pts, axis=0, return_index=True)[1]]
+            ring = cand[np.unique(cand, axis=0, return_index=True)[1]]
             if len(ring) > 1:
                 d = ring[-1] - ring[0]
                 ring = ring[np.argsort(ring @ d)][[0, -1]]  # a segment's two ends
     except ImportError:  # pragma: no cover - scipy is a dependency
-        ring = pts
+        ring = cand
     a, b = ring, np.roll(ring, -1, axis=0)
     e = b - a
     if len(ring) >= 3 and np.all(a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0] > 0):
@@ -188,6 +195,23 @@ def _hull_direction(x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
     return u if (pts @ u).min() > 0 else None
 
 
+def _outside_octagon(pts: np.ndarray) -> np.ndarray:
+    """The points that can be vertices of the convex hull: the extreme points in 16
+    directions, and the points not strictly inside the polygon they span (Akl-Toussaint)."""
+    x, y = pts[:, 0], pts[:, 1]
+    ext = np.unique([int(np.argmax(np.cos(t) * x + np.sin(t) * y))  # one vector at a time
+                     for t in np.arange(16) * (np.pi / 8)])
+    poly = pts[ext]
+    poly = poly[np.argsort(np.arctan2(*(poly - poly.mean(axis=0)).T[::-1]))]  # CCW
+    if len(poly) < 3:
+        return pts
+    a, e = poly, np.roll(poly, -1, axis=0) - poly
+    inside = np.ones(len(pts), dtype=bool)
+    for (ax, ay), (ex, ey) in zip(a, e, strict=True):
+        inside &= ex * (y - ay) - ey * (x - ax) > 0
+    return np.concatenate([poly, pts[~inside]])
+
+
 def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = None,
                    max_intervals: int = MAX_INTERVALS) -> ZeroExclusion:
     """Prove that no member of the box has an eigenvalue on |arg s| = απ/2 (see module).
@@ -198,9 +222,8 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
     Memory is bounded: vertices are handled in chunks (2^20 vertices take about 100 MB).
     """
     alpha = plant.alpha if alpha is None else float(alpha)
-    coef, row = _coefficients(plant, controller, decay)
+    coef, K, row = _coefficients(plant, controller, decay)  # |c_k(δ)| <= K_k on the box
     V, N = coef.mid.shape[0], coef.mid.shape[1] - 1
-    K = coef.upper_abs.max(axis=0) * INFL  # |c_k(δ)| <= K_k on the box (convex combinations)
     R = float(min(row, max(1.0, K[:N].sum()))) * (1 + 1e-9) + 1e-300
     phi = alpha * np.pi / 2
     kk = np.arange(N + 1)
