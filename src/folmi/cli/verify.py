@@ -33,7 +33,8 @@ def register(sub) -> None:
                    help="verify that the eigenvalues of A_cl + σI satisfy Matignon's condition")
     p.add_argument("--budget", type=float_option(0.0, 1e6), default=BRANCH_BUDGET,
                    metavar="SECONDS", help="branch and bound when one common certificate "
-                   f"fails (default {BRANCH_BUDGET:g} s; 0: none)")
+                   f"fails (default {BRANCH_BUDGET:g} s; 0: none); checked between sub-boxes, "
+                   "so the test of one sub-box runs to its end")
     p.add_argument("--certificate-out", metavar="FILE",
                    help="write the certificate (JSON) when the verdict is certified; "
                         "folmi check-certificate re-validates it")
