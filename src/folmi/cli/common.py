@@ -136,16 +136,21 @@ def float_list(text: str, option: str, n: int | Sequence[int] | None = None,
     return values
 
 
-def add_verify_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", metavar="OUT", help="write the machine-readable result to OUT")
-    p.add_argument("--seed", type=seed_int, default=0,
-                   help="seed of the random members (default 0)")
+def add_member_options(p: argparse.ArgumentParser, per: str = "checked") -> None:
+    """--samples, --seed, --vertex-limit: the members every verification examines."""
+    p.add_argument("--seed", type=seed_int, default=defaults.SEED,
+                   help=f"seed of the random members (default {defaults.SEED})")
     p.add_argument("--samples", type=samples_int, default=DEFAULT_SAMPLES,
-                   help=f"random interior members checked (default {DEFAULT_SAMPLES}, at most "
+                   help=f"random interior members {per} (default {DEFAULT_SAMPLES}, at most "
                         f"{defaults.MAX_SAMPLES:,})")
     p.add_argument("--vertex-limit", type=vertex_limit_int, default=DEFAULT_VERTEX_LIMIT,
                    help=f"enumerate vertices up to this many (default {DEFAULT_VERTEX_LIMIT}, "
                         "at most 2^24)")
+
+
+def add_verify_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", metavar="OUT", help="write the machine-readable result to OUT")
+    add_member_options(p)
     p.add_argument("--solver", default=SOLVER, help=f"CVXPY solver (default {SOLVER})")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 

@@ -8,18 +8,16 @@ import stat
 import sys
 from pathlib import Path
 
-from ..defaults import FIGURE_SAMPLES, MAX_DPI, MAX_STEPS, SAMPLES, SEED, SOLVER, VERTEX_LIMIT
+from ..defaults import FIGURE_SAMPLES, MAX_DPI, MAX_STEPS, SOLVER
 from ..io import InputError, load_plant
 from .common import (
+    add_member_options,
     check_output,
     check_verify_budget,
     dpi_float,
     figure_samples_int,
-    samples_int,
-    seed_int,
     show,
     steps_int,
-    vertex_limit_int,
 )
 from .design import AUTO_RUNS
 
@@ -35,12 +33,7 @@ def register(sub) -> None:
     p.add_argument("--examples", metavar="DIR", default=None,
                    help="folder with paper-example-{1,2}.toml and paper-table-{1,2}-nc{0..3}.toml "
                         "(default: the examples/ folder of this folmi checkout)")
-    p.add_argument("--samples", type=samples_int, default=SAMPLES,
-                   help=f"random interior members per verification (default {SAMPLES})")
-    p.add_argument("--seed", type=seed_int, default=SEED,
-                   help=f"seed of the random members (default {SEED})")
-    p.add_argument("--vertex-limit", type=vertex_limit_int, default=VERTEX_LIMIT,
-                   help=f"enumerate vertices up to this many (default {VERTEX_LIMIT})")
+    add_member_options(p, "per verification")
     p.add_argument("--solver", default=SOLVER, help=f"CVXPY solver (default {SOLVER})")
     p.add_argument("--figure-samples", type=figure_samples_int, default=FIGURE_SAMPLES,
                    help="random members in the eigenvalue figures, besides the vertices "

@@ -11,10 +11,9 @@ import signal
 import threading
 from collections import Counter
 
-from ..defaults import SAMPLES, SEED, VERTEX_LIMIT
 from ..io import InputError, write_json_atomic
 from ..sweep import AXES, ERROR_EXIT, TASKS, check_out, require_dask
-from .common import dpi_float, int_option, samples_int, seed_int, vertex_limit_int
+from .common import add_member_options, dpi_float, int_option
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 LETTERS = {"certified": "C", "violated": "V", "inconclusive": "I", "none": "-", "error": "E"}
@@ -45,12 +44,7 @@ def register(sub) -> None:
                    help="an existing Dask scheduler, tcp://HOST:PORT (default: a local cluster)")
     p.add_argument("--workers", type=int_option(1, 1024),
                    help="worker processes of the local cluster (default: one per core)")
-    p.add_argument("--samples", type=samples_int, default=SAMPLES,
-                   help=f"random interior members checked per task (default {SAMPLES})")
-    p.add_argument("--seed", type=seed_int, default=SEED,
-                   help=f"seed of the random members (default {SEED})")
-    p.add_argument("--vertex-limit", type=vertex_limit_int, default=VERTEX_LIMIT,
-                   help=f"enumerate vertices up to this many (default {VERTEX_LIMIT})")
+    add_member_options(p, "checked per task")
     p.add_argument("--json", metavar="OUT", help="write a summary of the run to OUT (.json)")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     p.set_defaults(func=run)
