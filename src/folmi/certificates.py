@@ -305,6 +305,21 @@ class RigorousCheck:
     note: str = ""
 
 
+def ball_closed_loops(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
+                      decay: float = 0.0):
+    """Balls of the exact closed loops (A_cl + σI) of members (V, n, n), (V, n, l): eq. (20)
+    in ball arithmetic from the exact float entries of A, B, C and the controller."""
+    from .lmi.rigorous import ball, bmatmul
+    from .models import augmented
+
+    Ah, Bh, Ch = augmented(Av, Bv, C, controller.order)
+    Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(ball(controller.matrix()), ball(Ch)))
+    if decay:
+        Acl = Acl + ball(np.broadcast_to(decay * np.eye(Acl.mid.shape[-1]),
+                                         Acl.mid.shape).copy())
+    return Acl
+
+
 def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
                           X: np.ndarray, alpha: float, chunk: int = 4096,
                           decay: float = 0.0) -> RigorousCheck:
@@ -321,7 +336,6 @@ def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, control
         rigorous_sector,
         spd_proof,
     )
-    from .models import augmented
 
     X = np.asarray(X)
     if not np.all(np.isfinite(X)):
@@ -331,13 +345,10 @@ def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, control
         return RigorousCheck(False, float(pos.shift[0]), len(Av), len(Av),
                              "X is not proved positive definite")
     Q = q_ball(X, alpha)
-    K = ball(controller.matrix())
     failed, bound = 0, float(pos.shift[0])
     for start in range(0, len(Av), chunk):
         sl = slice(start, start + chunk)
-        Ah, Bh, Ch = augmented(Av[sl], Bv[sl], C, controller.order)
-        Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(K, ball(Ch)))  # eq. (20), exact inputs
-        W = bmatmul(Acl, Q)
+        W = bmatmul(ball_closed_loops(Av[sl], Bv[sl], C, controller), Q)
         if decay:
             W = W + Q.scale(ball(np.float64(decay)))  # (A_cl + σI) Q
         L = rigorous_sector(W, alpha)

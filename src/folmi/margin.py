@@ -25,7 +25,14 @@ import numpy as np
 
 from . import validate
 from .defaults import SEARCH_VERTEX_LIMIT, SOLVER
-from .models import Controller, IntervalMatrix, IntervalPlant, augmented, closed_loop_batch
+from .models import (
+    Controller,
+    IntervalMatrix,
+    IntervalPlant,
+    augmented,
+    closed_loop_batch,
+    face_spread,
+)
 from .stability import Verdict, matignon_margins, open_loop
 from .uncertainty import scale_box
 
@@ -483,10 +490,7 @@ def _split_scores(plant, controller, sub, entries, X, loA, hiA, loB, hiB) -> np.
             (plant.B.upper[i, j] - plant.B.lower[i, j])
         width[t] = rad / full
     if X is not None and np.all(np.isfinite(X)):
-        per = max_eigs(lmi_matrices(Acl, X, plant.alpha)).reshape([2] * k)
-        # vertex v has bit t = sign of entry t; in C order axis k − 1 − t holds bit t
-        sens = np.array([np.abs(per.take(1, axis=k - 1 - t) - per.take(0, axis=k - 1 - t)).max()
-                         for t in range(k)])
+        sens = face_spread(max_eigs(lmi_matrices(Acl, X, plant.alpha)), k)
         return width * (sens + 1e-12)
     mv = matignon_margins(Acl, plant.alpha)
     sens = np.array([abs(mv[bits[:, t] == 1].min() - mv[bits[:, t] == 0].min())

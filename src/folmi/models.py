@@ -139,6 +139,14 @@ def sign_patterns(k: int) -> np.ndarray:
     return (2.0 * bits - 1.0).reshape(2**k, k)
 
 
+def face_spread(values: np.ndarray, k: int) -> np.ndarray:
+    """Per uncertain entry j, the largest |values[v] − values[w]| over the vertex pairs that
+    differ in entry j only; ``values`` (2^k,) in the order of :func:`sign_patterns`."""
+    per = np.asarray(values).reshape([2] * k)  # C order: axis k − 1 − j holds bit j
+    return np.array([np.abs(per.take(1, axis=k - 1 - j) - per.take(0, axis=k - 1 - j)).max()
+                     for j in range(k)])
+
+
 @dataclass(frozen=True, eq=False)
 class IntervalPlant(_ArrayValue):
     """D^α x = A x + B u, y = C x with A in [A_lower, A_upper], B in [B_lower, B_upper]."""

@@ -98,24 +98,12 @@ CHUNK = 2**14  # vertices whose closed loops are formed at once
 BLOCK = 2**19  # vertex values p(s, v) evaluated at once (vertices x frequencies)
 
 
-def _closed_loops(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
-                  decay: float) -> Ball:
-    """Balls of the exact closed loops (A_cl + σI) of members (V, n, n), (V, n, l)."""
-    from .models import augmented
-
-    Ah, Bh, Ch = augmented(Av, Bv, C, controller.order)
-    K = ball(controller.matrix())
-    Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(K, ball(Ch)))  # eq. (20), exact inputs
-    if decay:
-        N = Acl.mid.shape[-1]
-        Acl = Acl + ball(np.broadcast_to(decay * np.eye(N), Acl.mid.shape).copy())
-    return Acl
-
-
 def _coefficients(plant, controller, decay: float) -> tuple[Ball, np.ndarray, float]:
     """Coefficient balls (V, N + 1) at all 2^k vertices (formed in chunks, so memory stays
     bounded), upper bounds K_k of max_v |c_k(v)|, and one of the largest ∞-norm of a vertex
     closed loop."""
+    from .certificates import ball_closed_loops
+
     k = plant.uncertain_entries
     V = 2**k
     mid = rad = None
@@ -124,7 +112,7 @@ def _coefficients(plant, controller, decay: float) -> tuple[Ball, np.ndarray, fl
         idx = np.arange(start, min(V, start + CHUNK), dtype=np.int64)
         signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0  # bit j: δ_j
         Av, Bv = plant.members_from_signs(signs)
-        Acl = _closed_loops(Av, Bv, plant.C, controller, decay)
+        Acl = ball_closed_loops(Av, Bv, plant.C, controller, decay)
         c = charpoly_ball(Acl)
         if mid is None:
             mid, rad = np.empty((V, c.mid.shape[1])), np.empty((V, c.mid.shape[1]))
@@ -302,8 +290,8 @@ def _margins(Pr: Ball, Pi: Ball, ur: np.ndarray, ui: np.ndarray) -> np.ndarray:
 def _fail(plant, p: np.ndarray, omega: float, intervals: int, R: float) -> ZeroExclusion:
     """The failure at frequency ω with vertex values p (V,), and split scores: for each
     uncertain entry the largest change of p between two vertices that differ in it only."""
-    k = plant.uncertain_entries
-    per = p.reshape([2] * k) if k else p
-    scores = np.array([np.abs(np.diff(per, axis=k - 1 - t)).max() for t in range(k)])
+    from .models import face_spread
+
+    scores = face_spread(p, plant.uncertain_entries)
     return ZeroExclusion(False, intervals, R, omega, scores,
                          f"0 not separated from the value set near omega = {omega:.6g}")
