@@ -76,8 +76,8 @@ def charpoly_ball(A: Ball) -> Ball:
     return Ball(coef_mid, coef_rad)
 
 
-def _basis(omega: np.ndarray, phi: float, N: int) -> tuple[Ball, Ball]:
-    """Balls (N + 1, G) of ω^k cos kφ and ω^k sin kφ for the exact φ = απ/2 (φ̂ within
+def _basis(omega: np.ndarray, phi: float, N: int) -> Ball:
+    """Balls (N + 1, 2G): ω^k cos kφ, then ω^k sin kφ, for the exact φ = απ/2 (φ̂ within
     8u·max(1, φ̂) of it; numpy's cos and sin within 1 ulp; |d/dφ| <= k)."""
     k = np.arange(N + 1)[:, None]
     w = omega[None, :]
@@ -85,13 +85,11 @@ def _basis(omega: np.ndarray, phi: float, N: int) -> tuple[Ball, Ball]:
     err_phi = 8 * U * max(1.0, abs(phi))
     ang = k * phi
     eps = k * err_phi + gamma(1) * np.abs(ang) + 4 * U  # |fl(cos kφ̂) − cos kφ|
-    out = []
-    for f in (np.cos, np.sin):
-        t = f(ang)
-        mid = pw * t
-        rad = (np.abs(pw) * eps + gamma(int(N) + 2) * np.abs(pw) * (np.abs(t) + eps)) * INFL
-        out.append(Ball(mid, rad))
-    return out[0], out[1]
+    ones = np.ones((1, w.shape[1]))
+    t = np.concatenate([np.cos(ang) * ones, np.sin(ang) * ones], axis=1)
+    pw = np.concatenate([pw, pw], axis=1)
+    rad = (np.abs(pw) * eps + gamma(int(N) + 2) * np.abs(pw) * (np.abs(t) + eps)) * INFL
+    return Ball(pw * t, rad)
 
 
 CHUNK = 2**14  # vertices whose closed loops are formed at once
@@ -129,20 +127,18 @@ def _blocks(V: int, G: int):
         yield slice(start, min(V, start + step))
 
 
-def _values(coef: Ball, c: np.ndarray, phi: float, sl: slice) -> tuple[Ball, Ball]:
-    """Balls of Re and Im p(s(c), v) for the vertices in ``sl``: (V_sl, G) each."""
-    N = coef.mid.shape[1] - 1
-    Cr, Ci = _basis(c, phi, N)
-    G = len(c)
-    both = Ball(np.concatenate([Cr.mid, Ci.mid], axis=1), np.concatenate([Cr.rad, Ci.rad], 1))
-    P = bmatmul(Ball(coef.mid[sl], coef.rad[sl]), both)  # one product for Re and Im
+def _values(coef: Ball, basis: Ball, sl: slice) -> tuple[Ball, Ball]:
+    """Balls of Re and Im p(s(c), v) for the vertices in ``sl``: (V_sl, G) each, from the
+    :func:`_basis` of the frequencies c (one product for Re and Im)."""
+    G = basis.mid.shape[1] // 2
+    P = bmatmul(Ball(coef.mid[sl], coef.rad[sl]), basis)
     return Ball(P.mid[:, :G], P.rad[:, :G]), Ball(P.mid[:, G:], P.rad[:, G:])
 
 
 def _column(coef: Ball, omega: float, phi: float) -> tuple[Ball, Ball]:
     """Re and Im p(s(ω), v) at one frequency for every vertex: balls (V, 1)."""
-    w = np.array([omega])
-    parts = [_values(coef, w, phi, sl) for sl in _blocks(coef.mid.shape[0], 1)]
+    basis = _basis(np.array([omega]), phi, coef.mid.shape[1] - 1)
+    parts = [_values(coef, basis, sl) for sl in _blocks(coef.mid.shape[0], 1)]
     return (Ball(np.concatenate([p[0].mid for p in parts]),
                  np.concatenate([p[0].rad for p in parts])),
             Ball(np.concatenate([p[1].mid for p in parts]),
@@ -228,14 +224,15 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
     for _ in range(MAX_ROUNDS):
         c = (lo + hi) / 2
         h = np.maximum(c - lo, hi - c) * (1 + 4 * U)
-        cr, ci = _values(centre, c, phi, slice(0, 1))
+        basis = _basis(c, phi, N)  # once per round, for every block of vertices
+        cr, ci = _values(centre, basis, slice(0, 1))
         dirs = [_unit(cr.mid[0], ci.mid[0])]  # the centre's value, and the parent's choice
         has = ~np.isnan(inherited[:, 0])
         if has.any():
             dirs.append((np.where(has, inherited[:, 0], 0.0), np.where(has, inherited[:, 1], 0.0)))
         margs = [np.full(len(c), np.inf) for _ in dirs]
         for sl in _blocks(V, len(c)):
-            Pr, Pi = _values(coef, c, phi, sl)  # balls of p(s(c), v)
+            Pr, Pi = _values(coef, basis, sl)  # balls of p(s(c), v)
             for m, (ur, ui) in zip(margs, dirs, strict=True):
                 np.minimum(m, _margins(Pr, Pi, ur, ui), out=m)
         marg = np.max(margs, axis=0)
