@@ -126,7 +126,7 @@ def rigor_cost(pf: str, cf: str) -> tuple[float, float, float, float, bool]:
     recheck(As, X, plant.alpha)
     t_plain = time.perf_counter() - t0
     t0 = time.perf_counter()
-    rig = rigorous_vertex_check(Av, Bv, plant.C, ctrl, X, plant.alpha)
+    rig = rigorous_vertex_check(plant, ctrl, X, plant.alpha)
     t_rig = time.perf_counter() - t0
     t0 = time.perf_counter()
     classify_member(Av[0], Bv[0], plant.C, ctrl, plant.alpha)  # one exact member, for scale

@@ -30,15 +30,14 @@ def _reload(plant: IntervalPlant, tmp_path: Path) -> IntervalPlant:
     return load_plant(path)
 
 
-def _tightest_outward(lower: np.ndarray, upper: np.ndarray, nominal: np.ndarray,
-                      radius) -> None:
-    """lower is the largest double <= a0 - r and upper the smallest >= a0 + r, exactly."""
+def _exact_box(box: IntervalMatrix, nominal: np.ndarray, radius) -> None:
+    """The box is a0 ± r exactly (rationals), its doubles the nearest ones."""
     for idx in np.ndindex(nominal.shape):
         a = Fraction(float(nominal[idx]))
         r = radius(a, idx)
-        lo, hi = lower[idx], upper[idx]
-        assert Fraction(lo) <= a - r < Fraction(math.nextafter(lo, math.inf)), idx
-        assert Fraction(math.nextafter(hi, -math.inf)) < a + r <= Fraction(hi), idx
+        assert box.qlower[idx] == a - r and box.qupper[idx] == a + r, idx
+        assert box.lower[idx] == float(a - r) and box.upper[idx] == float(a + r), idx
+        assert box.uncertain_mask[idx] == (r > 0), idx
 
 
 # ------------------------------------------------------------------ the box from a model
@@ -63,27 +62,26 @@ upper = [[1.25], [-0.375], [0.0]]
     from_file = load_plant(path)
     got = IntervalPlant.from_statespace(control.ss(A, B, C, 0), 0.8, rel=0.25,
                                         name="three states")
-    assert got == from_file
+    assert got.A == from_file.A and got.B == from_file.B  # bounds that are doubles: equal
     assert got.uncertain_entries == 9  # the zero entries have no relative spread
-    assert IntervalPlant.from_arrays(0.8, A, B, C, rel=0.25, name="three states") == from_file
+    assert from_file.qalpha == Fraction(4, 5) and got.qalpha == Fraction(0.8)  # as written
+    assert got == from_file.as_doubles()
+    assert IntervalPlant.from_arrays(0.8, A, B, C, rel=0.25, name="three states") == got
 
 
-def test_relative_box_rel_0_1_equals_the_plant_file_with_explicit_bounds(tmp_path):
-    """rel = 0.1: a0 ± 0.1|a0| is not a double; the box is the tightest one around it
-    (rounded outward), and the plant file with those lower / upper bounds is the same box."""
+def test_relative_box_rel_0_1_is_exact_and_its_file_reads_back_exactly(tmp_path):
+    """rel = 0.1: a0 ± 0.1|a0| (the double 0.1) is not a double; the box is exactly that
+    rational box, its doubles the nearest ones, and the plant file folmi writes for it
+    (exact decimals) reads back as the same exact box."""
     G = control.ss(A, B, C, 0)
     got = IntervalPlant.from_statespace(G, 1.3, rel=0.1, name="tenth")
     tenth = Fraction(0.1)
-    _tightest_outward(got.A.lower, got.A.upper, A, lambda a, _: tenth * abs(a))
-    _tightest_outward(got.B.lower, got.B.upper, B, lambda a, _: tenth * abs(a))
-    # the naive float box is sometimes narrower than the exact one: outward rounding matters
-    naive_hi = A + 0.1 * np.abs(A)
-    assert np.any(got.A.upper > naive_hi) and np.all(got.A.upper >= naive_hi)
-    explicit = IntervalPlant(1.3, IntervalMatrix(got.A.lower.tolist(), got.A.upper.tolist()),
-                             IntervalMatrix(got.B.lower.tolist(), got.B.upper.tolist()),
-                             C.tolist(), "tenth")
-    assert _reload(explicit, tmp_path) == got
-    assert got.alpha == 1.3 and np.array_equal(got.C, C)
+    _exact_box(got.A, A, lambda a, _: tenth * abs(a))
+    _exact_box(got.B, B, lambda a, _: tenth * abs(a))
+    assert got.A.exact is not None  # some bounds are not doubles
+    back = _reload(got, tmp_path)  # written as exact decimals (doubles as their shortest)
+    assert back.A == got.A and back.B == got.B and back.alpha == got.alpha == 1.3
+    assert np.array_equal(back.C, C)
 
 
 def test_negative_entries_get_the_same_relative_spread():
@@ -112,10 +110,10 @@ def test_explicit_bounds_and_round_trip_through_the_nominal_statespace():
     back = IntervalPlant.from_statespace(
         G, plant.alpha, lower={"A": plant.A.lower, "B": plant.B.lower},
         upper={"A": plant.A.upper, "B": plant.B.upper}, name=plant.name)
-    assert back == plant
+    assert back == plant.as_doubles()  # a StateSpace carries doubles
     only_a = IntervalPlant.from_statespace(G, plant.alpha, lower={"A": plant.A.lower},
                                            upper={"A": plant.A.upper})
-    assert only_a.A == plant.A and only_a.B.is_certain
+    assert only_a.A == plant.A.as_doubles() and only_a.B.is_certain
     assert np.array_equal(only_a.B.lower, plant.B.midpoint)
 
 
@@ -129,15 +127,15 @@ def test_name_from_the_statespace():
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-1e6, 1e6, allow_subnormal=False), min_size=4, max_size=4),
        st.floats(0, 2, allow_subnormal=False), st.booleans())
-def test_box_contains_the_exact_box_and_is_the_tightest(entries, factor, relative):
+def test_box_is_the_exact_box(entries, factor, relative):
     A0 = np.array(entries[:2] * 2).reshape(2, 2) + np.diag(entries[2:])
     B0 = np.array([[entries[0]], [entries[3]]])
     kw = {"rel": factor} if relative else {"abs": factor}
     p = folmi.interop.plant_from_arrays(0.7, A0, B0, [[1.0, 0.0]], **kw)
     s = Fraction(factor)
     radius = (lambda a, _: s * abs(a)) if relative else (lambda a, _: s)
-    _tightest_outward(p.A.lower, p.A.upper, A0, radius)
-    _tightest_outward(p.B.lower, p.B.upper, B0, radius)
+    _exact_box(p.A, A0, radius)
+    _exact_box(p.B, B0, radius)
 
 
 # ------------------------------------------------------------------------ refused input
@@ -211,7 +209,7 @@ def test_nominal_statespace_is_the_midpoint_model():
 def test_controller_statespace_round_trip_is_the_identity(table, nc):
     k = paper_controller(table, nc)
     K = k.to_statespace()
-    assert Controller.from_statespace(K) == k
+    assert Controller.from_statespace(K) == k.as_doubles()  # a StateSpace carries doubles
     assert (K.nstates, K.ninputs, K.noutputs) == (k.order, k.inputs, k.outputs)
 
 
@@ -261,9 +259,15 @@ def test_nominal_plant_file_equals_from_statespace(tmp_path):
     p = folmi.load_plant(tmp_path / "p.toml")
     sys = control.ss([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[1.0, 0.0]], 0)
     q = folmi.IntervalPlant.from_statespace(sys, 0.8, rel=0.1)
-    assert p.A == q.A
-    assert p.A.lower[1, 0] <= -1.1 <= p.A.upper[1, 0] - 0.19  # negative entries come out right
-    assert p.B.lower[1, 0] <= 0.9 and p.B.upper[1, 0] >= 1.1 and p.B.lower[0, 0] == 0.0
+    # the file's 0.1 is 1/10; the API's is the double 0.1 > 1/10, so about the nominal
+    # entries that are doubles (0, 1, -1) the API's exact box contains the file's
+    for i, j in ((0, 0), (0, 1), (1, 0)):
+        assert q.A.qlower[i, j] <= p.A.qlower[i, j] and p.A.qupper[i, j] <= q.A.qupper[i, j]
+    assert q.A.qlower[1, 0] < p.A.qlower[1, 0]  # strictly: the two boxes differ
+    tenth = Fraction(1, 10)
+    assert p.A.qlower[1, 0] == -1 - tenth and p.A.qupper[1, 0] == -1 + tenth  # negative entry
+    assert p.A.qlower[1, 1] == Fraction(-11, 100) and p.B.qupper[1, 0] == 1 + tenth
+    assert p.B.lower[0, 0] == 0.0 and not p.B.uncertain_mask[0, 0]
 
 
 @pytest.mark.parametrize("table", [

@@ -51,11 +51,14 @@ def controllers(draw, l: int, m: int):
 def test_files_round_trip_exactly(tmp_path_factory, plant, data):
     d = tmp_path_factory.mktemp("rt")
     (d / "p.toml").write_text(dump_plant_toml(plant), encoding="utf-8")
-    again = folmi.load_plant(d / "p.toml")
-    assert again == plant and hash(again) == hash(plant)
+    again = folmi.load_plant(d / "p.toml")  # doubles written as their shortest decimals:
+    assert again.as_doubles() == plant and hash(again.as_doubles()) == hash(plant)  # same
+    again2 = folmi.load_plant(d / "p.toml")
+    (d / "q.toml").write_text(dump_plant_toml(again2), encoding="utf-8")
+    assert folmi.load_plant(d / "q.toml") == again2  # exact decimals: read back exactly
     k = data.draw(controllers(plant.l, plant.m))
     (d / "k.toml").write_text(dump_controller_toml(k), encoding="utf-8")
-    assert folmi.load_controller(d / "k.toml", plant) == k
+    assert folmi.load_controller(d / "k.toml", plant).as_doubles() == k
 
 
 @FAST

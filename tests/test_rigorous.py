@@ -23,20 +23,42 @@ from folmi.lmi import recheck
 from folmi.lmi.rigorous import ball, spd_proof
 from folmi.models import closed_loop
 
-# a scalar loop a_cl = b1 d1 + b2 d2 with terms near 3.6e4 whose exact value is +8.5e-16
-# (unstable) while the floating-point closed loop is -1.5e-12 (stable-looking)
-B1, B2 = 0.955, 0.958
-D1, D2 = 36317.071082430644, -36203.34330242303
+
+def _cancellation_data() -> tuple[float, float, float, float, float]:
+    """b1, b2, d1, d2, d3 of a scalar loop a_cl = b1 d1 + b2 d2 + d3 with terms near 3.6e4
+    whose exact value is a tiny positive number (unstable) while the floating-point closed
+    loop is negative (stable-looking): the rounding errors of b1 d1 and b2 d2 sum to more
+    than the exact value.  Searched (seeded), so it holds for this machine's matmul."""
+    rng = np.random.default_rng(7)
+    for _ in range(5000):
+        b1, b2 = rng.uniform(0.9, 1.0, 2)
+        d1 = float(rng.uniform(3e4, 4e4))
+        d2 = -(b1 * d1) / b2
+        s12 = Fraction(b1) * Fraction(d1) + Fraction(b2) * Fraction(d2)
+        err = Fraction(b1 * d1) + Fraction(b2 * d2) - s12  # e1 + e2
+        if not err < -1e-13:
+            continue
+        d3 = float(-s12 + abs(err) / 4)
+        exact = s12 + Fraction(d3)
+        p = IntervalPlant(0.6, IntervalMatrix.certain([[0.0]]),
+                          IntervalMatrix.certain([[b1, b2, 1.0]]), [[1.0]])
+        if exact > 0 and closed_loop(*p.nominal(), p.C,
+                                     Controller.static([[d1], [d2], [d3]]))[0, 0] < 0:
+            return b1, b2, d1, d2, d3
+    raise AssertionError("no cancelling loop found")
+
+
+B1, B2, D1, D2, D3 = _cancellation_data()
 
 
 def cancelling(d2: float = D2, alpha: float = 0.6) -> tuple[IntervalPlant, Controller]:
     p = IntervalPlant(alpha, IntervalMatrix.certain([[0.0]]),
-                      IntervalMatrix.certain([[B1, B2]]), [[1.0]], name="cancellation")
-    return p, Controller.static([[D1], [d2]])
+                      IntervalMatrix.certain([[B1, B2, 1.0]]), [[1.0]], name="cancellation")
+    return p, Controller.static([[D1], [d2], [D3]])
 
 
 def test_the_constructed_loop_cancels_as_claimed():
-    exact = Fraction(B1) * Fraction(D1) + Fraction(B2) * Fraction(D2)
+    exact = Fraction(B1) * Fraction(D1) + Fraction(B2) * Fraction(D2) + Fraction(D3)
     p, k = cancelling()
     computed = closed_loop(*p.nominal(), p.C, k)[0, 0]
     assert exact > 0 and computed < 0
@@ -48,7 +70,7 @@ def test_cancellation_is_not_certified():
     Acl = folmi.closed_loop_batch(Av, Bv, p.C, k)
     X = np.array([[1.0 + 0j]])
     assert recheck(Acl, X, p.alpha).holds  # the plain re-check is fooled (before the fix)
-    assert not rigorous_vertex_check(Av, Bv, p.C, k, X, p.alpha).holds
+    assert not rigorous_vertex_check(p, k, X, p.alpha).holds
     v = folmi.verify(p, k, samples=0)
     assert v.verdict == "violated"  # the exact closed loop +8.5e-16 is unstable
     assert v.counterexample["exact"] == "unstable" and v.worst_margin <= 0
@@ -58,8 +80,8 @@ def test_cancellation_with_room_is_still_certified():
     """Large, nearly cancelling terms whose exact sum is -1: rounding cannot hide that."""
     p, _ = cancelling()
     d2 = -(D1 * B1 + 1.0) / B2  # exact sum about -1
-    assert Fraction(B1) * Fraction(D1) + Fraction(B2) * Fraction(d2) < -0.99
-    v = folmi.verify(p, Controller.static([[D1], [d2]]), samples=0)
+    assert Fraction(B1) * Fraction(D1) + Fraction(B2) * Fraction(d2) + Fraction(D3) < -0.99
+    v = folmi.verify(p, Controller.static([[D1], [d2], [D3]]), samples=0)
     assert v.verdict == "certified" and v.certificate.rigorous
     assert 0 < v.certificate.bound < 1e-6
 
@@ -68,8 +90,8 @@ def test_interval_cancellation_case():
     """The same with genuine tiny intervals on B: still never certified."""
     eps = 1e-13
     p = IntervalPlant(1.3, IntervalMatrix.certain([[0.0]]),
-                      IntervalMatrix([[B1, B2 - eps]], [[B1, B2]]), [[1.0]])
-    v = folmi.verify(p, Controller.static([[D1], [D2]]), samples=200)
+                      IntervalMatrix([[B1, B2 - eps, 1.0]], [[B1, B2, 1.0]]), [[1.0]])
+    v = folmi.verify(p, Controller.static([[D1], [D2], [D3]]), samples=200)
     assert v.verdict != "certified"
 
 
@@ -278,3 +300,72 @@ def test_zero_exclusion_file_of_the_given_box(tmp_path, capsys):
     assert not check(folmi.uncertainty.scale_box(p, 1.3), k, parse(d)).holds
     Kbad = Controller(k.A_C, k.B_C, k.C_C, -k.D_C)  # the sign flipped: unstable loop
     assert not check(p, Kbad, parse(d)).holds
+
+
+@pytest.mark.parametrize("alpha", [0.5, 1.0, 1.5])
+def test_zero_exclusion_needs_a_stable_member(alpha):
+    """Every member unstable, none on the boundary rays (the eigenvalue a in [1, 2] stays
+    inside the unstable sector): zero exclusion alone holds on the box, so only the proof
+    of one stable member keeps the certificate file from holding."""
+    from folmi.valueset import zero_exclusion
+
+    p = IntervalPlant(alpha, IntervalMatrix([[1.0]], [[2.0]]), IntervalMatrix.certain([[1.0]]),
+                      [[1.0]])
+    k = Controller.static([[0.0]])
+    assert zero_exclusion(p, k).holds  # the value-set part proves nothing here by itself
+    d = {"format": "folmi-certificate/1", "kind": "zero-exclusion", "alpha": alpha,
+         "tree": {"zero_exclusion": 0}}
+    r = check(p, k, parse(d))
+    assert not r.holds and "stable" in r.note
+
+
+def _exactly_positive_definite(M: np.ndarray) -> bool:
+    """Sylvester's criterion in exact rational arithmetic (every double is a rational)."""
+    import flint
+
+    n = M.shape[0]
+    Q = flint.fmpq_mat(n, n, [flint.fmpq(*Fraction(float(x)).as_integer_ratio())
+                              for x in M.ravel()])
+    for k in range(1, n + 1):
+        minor = flint.fmpq_mat(k, k, [Q[i, j] for i in range(k) for j in range(k)])
+        if not minor.det() > 0:
+            return False
+    return True
+
+
+def test_spd_proof_never_proves_a_matrix_that_is_not_definite():
+    """2 x 2 symmetric matrices [[a, b], [b, c]] with c within 3 ulps of b²/a, so that the
+    exact Schur complement c − b²/a has either sign by a rounding error: every matrix Rump's
+    test proves is positive definite exactly (rationals).  Without the test's shift (its
+    rounding term) about 1 in 2,000 indefinite ones would pass; the test sees both kinds,
+    and proves those whose Schur complement is about 64 ulps,
+    and random near-singular 2..6 x 6 matrices checked by Sylvester's criterion too."""
+    import math
+
+    rng = np.random.default_rng(5)
+    mats, exact = [], []
+    for _ in range(3000):
+        a, b = float(rng.uniform(0.3, 1)), float(rng.uniform(-1, 1))
+        root = Fraction(b) * Fraction(b) / Fraction(a)
+        c = float(root)
+        for _ in range(3):
+            c = math.nextafter(c, -math.inf)
+        for _ in range(7):
+            mats.append([[a, b], [b, c]])
+            exact.append(Fraction(c) > root)
+            c = math.nextafter(c, math.inf)
+        c += 64 * math.ulp(c)  # a Schur complement of about 64 ulps: provable
+        mats.append([[a, b], [b, c]])
+        exact.append(Fraction(c) > root)
+    ok = spd_proof(ball(np.array(mats))).ok
+    exact = np.array(exact)
+    assert not np.any(ok & ~exact), "an indefinite matrix was proved positive definite"
+    assert np.count_nonzero(ok) > 1000 and np.count_nonzero(~exact) > 1000
+    for _ in range(100):
+        n = int(rng.integers(2, 7))
+        Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        lam = np.abs(rng.standard_normal(n)) + 0.5
+        lam[0] = rng.uniform(-4, 4) * 10 ** rng.uniform(-18, -15) * lam.max()
+        M = (Q * lam) @ Q.T
+        M = (M + M.T) / 2  # exactly symmetric
+        assert _exactly_positive_definite(M) or not spd_proof(ball(M)).ok[0]

@@ -133,3 +133,42 @@ def test_octagon_filter_keeps_the_convex_hull():
         hull = {tuple(p) for p in pts[ConvexHull(pts).vertices]}
         assert hull == {tuple(p) for p in kept[ConvexHull(kept).vertices]}
     assert reduced >= 30
+
+
+def _scaled_plant(p: IntervalPlant, e: int) -> IntervalPlant:
+    """The box times 2^e (exact): the eigenvalues scale, the sectors do not."""
+    s = 2.0**e
+    return IntervalPlant(p.alpha, IntervalMatrix(p.A.lower * s, p.A.upper * s),
+                         IntervalMatrix(p.B.lower * s, p.B.upper * s), p.C, p.name)
+
+
+@pytest.mark.parametrize("e", [-1000, -60, 60, 350])
+def test_zero_exclusion_is_invariant_under_powers_of_two(e):
+    """Scaling the whole loop by 2^e changes no verdict: the stable box holds and the
+    unstable one fails at every scale (the closed loops are divided by a power of two before
+    the characteristic polynomial is formed, so 2^350 with n = 3 cannot overflow)."""
+    p, k = _light(-0.3, -0.1)  # every member stable
+    assert zero_exclusion(_scaled_plant(p, e), k).holds
+    q, _ = _light(-0.1, 0.1)  # a = 0 crosses the boundary
+    assert not zero_exclusion(_scaled_plant(q, e), k).holds
+
+
+@pytest.mark.parametrize("n, e", [(3, 350), (12, 87), (20, 52)])
+def test_overflow_proves_nothing(monkeypatch, n, e):
+    """Without the scaling, the coefficients of a loop with entries 2^e overflow to inf /
+    NaN; the test must then fail closed (the audit's cases: every interval counted as
+    proved and R = max(1, NaN) = 1 made such boxes CERTIFIED with Re λ = +5e92)."""
+    import folmi.valueset as vs
+
+    monkeypatch.setattr(vs, "loop_scale", lambda *a, **kw: 1.0)
+    rng = np.random.default_rng(n)
+    A0 = rng.normal(size=(n, n)) * 2.0**e
+    A0[0, 0] = abs(A0).sum() * 2  # a large positive eigenvalue: every member unstable
+    hi = A0.copy()
+    hi[0, 0] += 2.0 ** (e - 20)  # one uncertain entry: two vertices
+    A = IntervalMatrix(A0, hi)
+    p = IntervalPlant(0.8, A, IntervalMatrix.certain(np.ones((n, 1))), np.ones((1, n)))
+    k = Controller.static([[0.0]])
+    with np.errstate(all="ignore"):
+        z = zero_exclusion(p, k)
+    assert not z.holds

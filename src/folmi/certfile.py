@@ -21,7 +21,7 @@ from .certificates import (
     rigorous_norm_bound_check,
 )
 from .errors import InputError
-from .models import Controller, IntervalMatrix, IntervalPlant
+from .models import Controller, IntervalPlant
 
 __all__ = ["FORMAT", "certificate_dict", "parse", "check", "CHECK_VERTEX_LIMIT"]
 
@@ -147,13 +147,21 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
 
 
 def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
+    """X from its file object; it must be exactly Hermitian (real part symmetric, imaginary
+    part antisymmetric): a non-Hermitian X proves nothing, so the file is malformed."""
     if not isinstance(Xd, dict) or "real" not in Xd:
         raise InputError(src, key, "expected an object with 'real' (and 'imag')")
     XR = _matrix(Xd["real"], src, key + ".real")
     if XR.shape[0] != XR.shape[1]:
         raise InputError(src, key + ".real", f"must be square, got {XR.shape}")
+    if np.any(XR != XR.T):
+        raise InputError(src, key + ".real", "must be exactly symmetric (X is Hermitian)")
     if Xd.get("imag") is not None:
-        return XR + 1j * _matrix(Xd["imag"], src, key + ".imag", XR.shape[0])
+        XI = _matrix(Xd["imag"], src, key + ".imag", XR.shape[0])
+        if np.any(XI != -XI.T):
+            raise InputError(src, key + ".imag", "must be exactly antisymmetric (X is "
+                             "Hermitian)")
+        return XR + 1j * XI
     return XR
 
 
@@ -186,33 +194,25 @@ def _parse_tree(node: Any, src: str, key: str, depth: int, leaf: str = "X") -> d
             "high": _parse_tree(node.get("high"), src, key + ".high", depth + 1, leaf)}
 
 
-def _check_tree(plant: IntervalPlant, controller: Controller, node: dict, decay: float, loA,
-                hiA, loB, hiB) -> tuple[int, int, float]:
-    """(leaves, failed leaves, largest shift) of a partition tree on the box [lo, hi]."""
+def _check_tree(root: IntervalPlant, controller: Controller, node: dict, decay: float,
+                sub: IntervalPlant) -> tuple[int, int, float]:
+    """(leaves, failed leaves, largest shift) of a partition tree on the exact sub-box."""
     if "X" in node or "zero_exclusion" in node:
-        sub = IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
-                            plant.C, plant.name)
         if "zero_exclusion" in node:
             return 1, 0 if _check_zero(sub, controller, decay) else 1, 0.0
         r = _check_vertices(sub, controller, node["X"], CHECK_VERTEX_LIMIT, decay)
         return 1, 0 if r.holds else 1, r.bound
-    entries = [("A", i, j) for i, j in plant.A.uncertain_indices] + \
-        [("B", i, j) for i, j in plant.B.uncertain_indices]
+    entries = [("A", i, j) for i, j in root.A.uncertain_indices] + \
+        [("B", i, j) for i, j in root.B.uncertain_indices]
     if node["entry"] >= len(entries):
         return 1, 1, np.inf
     which, i, j = entries[node["entry"]]
-    lo, hi = (loA, hiA) if which == "A" else (loB, hiB)
-    if not lo[i, j] <= node["at"] <= hi[i, j]:
+    try:
+        low, high = sub.split(which, int(i), int(j), node["at"])
+    except ValueError:
         return 1, 1, np.inf  # a cut outside the box does not cover it
-    hi1, lo2 = hi.copy(), lo.copy()
-    hi1[i, j] = node["at"]
-    lo2[i, j] = node["at"]
-    if which == "A":
-        a = _check_tree(plant, controller, node["low"], decay, loA, hi1, loB, hiB)
-        b = _check_tree(plant, controller, node["high"], decay, lo2, hiA, loB, hiB)
-    else:
-        a = _check_tree(plant, controller, node["low"], decay, loA, hiA, loB, hi1)
-        b = _check_tree(plant, controller, node["high"], decay, loA, hiA, lo2, hiB)
+    a = _check_tree(root, controller, node["low"], decay, low)
+    b = _check_tree(root, controller, node["high"], decay, high)
     return a[0] + b[0], a[1] + b[1], max(a[2], b[2])
 
 
@@ -220,28 +220,35 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
           vertex_limit: int = CHECK_VERTEX_LIMIT) -> RigorousCheck:
     """Re-prove a parsed certificate for this plant and controller (no solver).
 
-    The claim checked is robust stability of this plant's box with this controller at
-    this plant's α; a certificate made for another box, controller or α does not hold.
+    The claim checked is robust stability of this plant's box (exactly as written) with
+    this controller at this plant's α; a certificate made for another box, controller or α
+    does not hold.  InputError for a certificate that cannot apply: a region outside
+    0 <= δ < (2 − α)π/2, a complex X for α >= 1, a loop too large for double precision.
     """
-    controller.check_fits(plant)
-    delta, decay = cert.get("region", (0.0, 0.0))
-    if delta:
-        from .lmi import sector_alpha
+    from . import validate
 
-        plant = IntervalPlant(sector_alpha(plant.alpha, delta), plant.A, plant.B, plant.C,
-                              plant.name)
+    controller.check_fits(plant)
+    validate.loop_magnitude(plant, controller)
+    delta, decay = cert.get("region", (0.0, 0.0))
+    try:
+        plant = plant.with_stability_margin(delta)
+    except ValueError as exc:
+        raise InputError("certificate", "region.stability_margin",
+                         str(exc).removeprefix("stability_margin ")) from None
+    for X in _matrices(cert):
+        if plant.alpha >= 1 and np.iscomplexobj(X) and np.any(np.imag(X) != 0):
+            raise InputError("certificate", "X.imag", "must be absent or zero for alpha >= 1 "
+                             "(Lemma 3 needs a real symmetric X)")
     if cert["kind"] in TREE_KINDS:
         if cert["kind"] == "zero-exclusion":
-            from .exact import classify_member
+            from .exact import classify_plant_member
 
-            st = classify_member(plant.A.lower, plant.B.lower, plant.C, controller,
-                                 plant.alpha, decay)
+            st, _, _ = classify_plant_member(plant, plant.A.lower, plant.B.lower, controller,
+                                             decay)
             if st.status != "stable":  # zero exclusion needs one member proved stable
                 return RigorousCheck(False, np.inf, 1, 1, "the member at the lower bounds is "
                                      f"not proved stable ({st.status})")
-        leaves, failed, bound = _check_tree(plant, controller, cert["tree"], decay,
-                                            plant.A.lower.copy(), plant.A.upper.copy(),
-                                            plant.B.lower.copy(), plant.B.upper.copy())
+        leaves, failed, bound = _check_tree(plant, controller, cert["tree"], decay, plant)
         return RigorousCheck(failed == 0, bound, failed, leaves,
                              "" if failed == 0 else f"{failed} of {leaves} sub-boxes not proved")
     if cert["kind"] == "norm-bound-lmi":
@@ -251,6 +258,19 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
         return rigorous_norm_bound_check(plant, controller, X, cert["multiplier"], plant.alpha,
                                          decay)
     return _check_vertices(plant, controller, cert["X"], vertex_limit, decay)
+
+
+def _matrices(cert: dict):
+    """Every X of a parsed certificate (the leaves of a tree too)."""
+    if "X" in cert and cert["X"] is not None:
+        yield cert["X"]
+    stack = [cert["tree"]] if cert.get("tree") is not None else []
+    while stack:
+        node = stack.pop()
+        if "X" in node:
+            yield node["X"]
+        elif "entry" in node:
+            stack.extend((node["low"], node["high"]))
 
 
 def _check_zero(sub: IntervalPlant, controller: Controller, decay: float) -> bool:

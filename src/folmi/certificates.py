@@ -213,9 +213,7 @@ def rigorous_source_check(src: VertexSource, X: np.ndarray, alpha: float) -> Rig
     """:func:`rigorous_vertex_check` over every vertex of a source, chunk by chunk."""
     failed, bound, checked = 0, 0.0, 0
     for idx in src.chunks():
-        Av, Bv = src.members(idx)
-        r = rigorous_vertex_check(Av, Bv, src.plant.C, src.controller, X, alpha,
-                                  decay=src.decay)
+        r = rigorous_vertex_check(src.plant, src.controller, X, alpha, src.decay, idx)
         if not r.holds and r.note.startswith("X"):
             return r
         failed, bound, checked = failed + r.failed, max(bound, r.bound), checked + r.checked
@@ -305,79 +303,127 @@ class RigorousCheck:
     note: str = ""
 
 
-def ball_closed_loops(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
-                      decay: float = 0.0):
+def ball_closed_loops(Av, Bv, C, controller, decay=0.0):
     """Balls of the exact closed loops (A_cl + σI) of members (V, n, n), (V, n, l): eq. (20)
-    in ball arithmetic from the exact float entries of A, B, C and the controller."""
-    from .lmi.rigorous import ball, bmatmul
+    in ball arithmetic.  ``Av``, ``Bv`` and ``C`` are arrays (exact doubles) or balls that
+    contain the exact entries (:meth:`folmi.models.IntervalPlant.vertex_balls`); the
+    controller's matrix and σ are taken as written (their rounding radii included)."""
+    from .lmi.rigorous import as_ball, bmatmul, scalar_ball
     from .models import augmented
 
-    Ah, Bh, Ch = augmented(Av, Bv, C, controller.order)
-    Acl = ball(Ah) + bmatmul(ball(Bh), bmatmul(ball(controller.matrix()), ball(Ch)))
+    Av, Bv, C = as_ball(Av), as_ball(Bv), as_ball(C)
+    nc = controller.order
+    n, l, m = Av.mid.shape[-1], Bv.mid.shape[-1], C.mid.shape[0]
+    Ah, Bh, Ch = augmented(Av.mid, Bv.mid, C.mid, nc)
+    rA, rB, rC = augmented(Av.rad, Bv.rad, C.rad, nc)
+    rB[:, n:, l:] = 0.0  # the identity blocks are exact
+    rC[m:, n:] = 0.0
+    from .lmi.rigorous import Ball
+
+    K = Ball(controller.matrix(), controller.matrix_radius())
+    Acl = Ball(Ah, rA) + bmatmul(Ball(Bh, rB), bmatmul(K, Ball(Ch, rC)))
     if decay:
-        Acl = Acl + ball(np.broadcast_to(decay * np.eye(Acl.mid.shape[-1]),
-                                         Acl.mid.shape).copy())
+        Acl = Acl + scalar_ball(decay).scale_eye(Acl.mid.shape)
     return Acl
 
 
-def rigorous_vertex_check(Av: np.ndarray, Bv: np.ndarray, C: np.ndarray, controller,
-                          X: np.ndarray, alpha: float, chunk: int = 4096,
-                          decay: float = 0.0) -> RigorousCheck:
-    """Prove L(A_cl,v, X) ≺ 0 at every vertex and X ≻ 0 with every rounding error bounded.
+def plant_vertex_balls(plant, idx: np.ndarray | None = None):
+    """Balls of the plant's vertices (all, or those numbered ``idx``) and of C."""
+    from .lmi.rigorous import Ball
+    from .models import sign_patterns
 
-    ``Av``, ``Bv`` (V, n, n), (V, n, l) are the exact vertices (entries equal to the
-    bounds), the closed loop is formed in ball arithmetic from the exact controller, and
-    the Lemma 2 / 3 matrix with the exact θ(α), of (A_cl + σI) Q for a decay rate σ.
+    k = plant.uncertain_entries
+    if idx is None:
+        signs = sign_patterns(k)
+    else:
+        idx = np.asarray(idx, dtype=np.int64)
+        signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0
+    Av, Bv = plant.vertex_balls(signs)
+    return Av, Bv, Ball(np.asarray(plant.C, dtype=float), plant.C_radius)
+
+
+def rigorous_vertex_check(plant, controller, X: np.ndarray, alpha: float | None = None,
+                          decay: float = 0.0, indices: np.ndarray | None = None,
+                          chunk: int = 4096) -> RigorousCheck:
+    """Prove L(A_cl,v, X) ≺ 0 at every vertex v of the plant's box as written (or at the
+    vertices numbered ``indices``) and X ≻ 0, with every rounding error bounded.
+
+    The vertices are balls that contain the exact vertices (:func:`plant_vertex_balls`);
+    the closed loop is formed in ball arithmetic from the exact controller, and the
+    Lemma 2 / 3 matrix with the exact θ(α) (default: the plant's α), of (A_cl + σI) Q for
+    a decay rate σ.  X must be exactly Hermitian (α < 1) or real symmetric (α >= 1): any
+    other X proves nothing.
     """
+    alpha = plant.alpha if alpha is None else alpha
+    Av, Bv, C = plant_vertex_balls(plant, indices)
+    return _rigorous_vertex_balls(Av, Bv, C, controller, X, alpha, chunk, decay)
+
+
+def _rigorous_vertex_balls(Av, Bv, C, controller, X, alpha: float, chunk: int,
+                           decay) -> RigorousCheck:
     from .lmi.rigorous import (
+        as_ball,
         ball,
         bmatmul,
+        hermitian_problem,
         q_ball,
         rigorous_sector,
+        scalar_ball,
         spd_proof,
     )
 
+    Av, Bv = as_ball(Av), as_ball(Bv)
+    V = len(Av.mid)
     X = np.asarray(X)
-    if not np.all(np.isfinite(X)):
-        return RigorousCheck(False, np.inf, len(Av), len(Av), "X is not finite")
+    problem = hermitian_problem(X, alpha)
+    if problem:
+        return RigorousCheck(False, np.inf, V, V, f"X {problem}")
     pos = spd_proof(ball(positivity_matrix(X)))
     if not pos.ok[0]:
-        return RigorousCheck(False, float(pos.shift[0]), len(Av), len(Av),
+        return RigorousCheck(False, float(pos.shift[0]), V, V,
                              "X is not proved positive definite")
     Q = q_ball(X, alpha)
     failed, bound = 0, float(pos.shift[0])
-    for start in range(0, len(Av), chunk):
+    for start in range(0, V, chunk):
         sl = slice(start, start + chunk)
         W = bmatmul(ball_closed_loops(Av[sl], Bv[sl], C, controller), Q)
         if decay:
-            W = W + Q.scale(ball(np.float64(decay)))  # (A_cl + σI) Q
+            W = W + Q.scale(scalar_ball(decay))  # (A_cl + σI) Q
         L = rigorous_sector(W, alpha)
         proof = spd_proof(-L)
         failed += int(np.count_nonzero(~proof.ok))
         bound = max(bound, float(np.max(proof.shift)))
-    return RigorousCheck(failed == 0, bound, failed, len(Av),
+    return RigorousCheck(failed == 0, bound, failed, V,
                          "" if failed == 0 else f"{failed} vertices not proved")
 
 
 def exact_box_factors(plant, controller):
-    """(A_cl0 ball, M, R(K) ball) of a box that contains the plant's box exactly.
+    """(A_cl0 ball, M, R(K) ball) of a box that contains the plant's box as written.
 
-    Midpoints are rounded; each radius is enlarged to cover max(upper − mid, mid − lower)
-    and split as s·s with s = fl(√(r(1 + 8u))), so s² >= the needed radius.
+    Midpoints are rounded; each radius is enlarged to cover the exact bounds' distance from
+    the rounded midpoint and split as s·s with s >= √r (the next double above fl(√r)).
+    Certain entries, C and the controller enter as balls about their doubles.
     """
-    from .lmi.rigorous import U, ball, bmatmul
+    import math
+
+    from .lmi.rigorous import ETA, Ball, U, bmatmul
     from .models import augmented
 
     n, l, nc = plant.n, plant.l, controller.order
     N = n + nc
     cols_M, rows_R0, rows_Rb = [], [], []
-    mids = []
+    mids, rads = [], []
     for X, is_A in ((plant.A, True), (plant.B, False)):
         mid = (X.lower + X.upper) / 2
-        need = np.maximum(X.upper - mid, mid - X.lower) * (1 + 4 * U)
+        rlo, rhi = X.bound_radii()
+        unc = X.uncertain_mask
+        with np.errstate(over="ignore"):
+            need = (np.maximum((X.upper + rhi) - mid, mid - (X.lower - rlo)) * (1 + 8 * U)
+                    + ETA)
         mids.append(mid)
-        for i, j in X.uncertain_indices:
-            s = np.sqrt(need[i, j] * (1 + 8 * U))
+        rads.append(np.where(unc, 0.0, np.maximum(rlo, rhi)))
+        for i, j in np.argwhere(unc):
+            s = math.nextafter(math.sqrt(need[i, j]), math.inf)
             m = np.zeros(N)
             m[i] = s
             cols_M.append(m)
@@ -388,14 +434,19 @@ def exact_box_factors(plant, controller):
                 rb[j] = s
             rows_R0.append(r0)
             rows_Rb.append(rb)
-    A0, B0 = mids
+    (A0, B0), (rA, rB) = mids, rads
     M = np.array(cols_M).T.reshape(N, -1)
     R0 = np.array(rows_R0).reshape(-1, N)
     Rb = np.array(rows_Rb).reshape(-1, l + nc)
-    Ah, Bh, Ch = augmented(A0[None], B0[None], plant.C, nc)
-    K = ball(controller.matrix())
-    A_cl0 = ball(Ah[0]) + bmatmul(ball(Bh[0]), bmatmul(K, ball(Ch)))
-    R = ball(R0) + bmatmul(ball(Rb), bmatmul(K, ball(Ch)))
+    _, _, C = plant_vertex_balls(plant, np.zeros(1, dtype=np.int64))
+    A_cl0 = ball_closed_loops(Ball(A0[None], rA[None]), Ball(B0[None], rB[None]), C,
+                              controller)[0]
+    _, _, Ch = augmented(A0[None], B0[None], C.mid, nc)
+    _, _, rCh = augmented(A0[None], B0[None], C.rad, nc)
+    rCh[plant.m:, n:] = 0.0
+    K = Ball(controller.matrix(), controller.matrix_radius())
+    R = Ball(R0, np.zeros(R0.shape)) + bmatmul(Ball(Rb, np.zeros(Rb.shape)),
+                                               bmatmul(K, Ball(Ch, rCh)))
     return A_cl0, M, R
 
 
@@ -407,12 +458,19 @@ def rigorous_norm_bound_check(plant, controller, X: np.ndarray, lam: np.ndarray,
         block,
         bmatmul,
         cos_sin_ball,
+        hermitian_problem,
         q_ball,
         rigorous_sector,
+        scalar_ball,
         spd_proof,
     )
 
     X, lam = np.asarray(X), np.asarray(lam, dtype=float)
+    problem = hermitian_problem(X, alpha)
+    if problem:
+        return RigorousCheck(False, np.inf, 1, 1, f"X {problem}")
+    if lam.ndim != 1 or not np.all(np.isfinite(lam)):
+        return RigorousCheck(False, np.inf, 1, 1, "multiplier is not a finite vector")
     pos = spd_proof(ball(positivity_matrix(X)))
     if not pos.ok[0]:
         return RigorousCheck(False, float(pos.shift[0]), 1, 1, "X is not proved positive definite")
@@ -420,7 +478,7 @@ def rigorous_norm_bound_check(plant, controller, X: np.ndarray, lam: np.ndarray,
     Q = q_ball(X, alpha)
     W0 = bmatmul(A_cl0, Q)
     if decay:
-        W0 = W0 + Q.scale(ball(np.float64(decay)))
+        W0 = W0 + Q.scale(scalar_ball(decay))
     L0 = rigorous_sector(W0, alpha)
     Y = bmatmul(R, Q)
     if uses_lemma3(alpha):

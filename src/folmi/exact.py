@@ -16,9 +16,10 @@ from fractions import Fraction
 
 import numpy as np
 
-from .models import Controller, augmented
+from .models import Controller
 
-__all__ = ["MemberStability", "classify_member", "classify_matrix", "exact_closed_loop"]
+__all__ = ["MemberStability", "classify_member", "classify_plant_member", "classify_matrix",
+           "exact_closed_loop"]
 
 
 @dataclass(frozen=True)
@@ -38,38 +39,66 @@ class MemberStability:
         return self.status in ("unstable", "boundary")
 
 
-def _q(x: float):
+def _q(x):
+    """An exact flint rational of x (a Fraction, an :class:`folmi.exactnum.Exact`, an int,
+    or a double as it is)."""
     import flint
 
-    f = Fraction(float(x))
+    from .exactnum import fraction
+
+    f = fraction(x)
     return flint.fmpq(f.numerator, f.denominator)
 
 
-def _qmat(M: np.ndarray):
+def _qmat(M):
     import flint
 
-    M = np.asarray(M, dtype=float)
+    M = np.asarray(M, dtype=object) if np.asarray(M).dtype == object else \
+        np.asarray(M, dtype=float)
+    if M.ndim != 2:
+        M = M.reshape(M.shape[0] if M.ndim else 1, -1)
     r, c = M.shape
     return flint.fmpq_mat(r, c, [_q(x) for x in M.ravel()])
 
 
 def exact_closed_loop(A, B, C, controller: Controller):
-    """A_cl = Â + B̂ K Ĉ (eq. 20) in exact rational arithmetic (a flint ``fmpq_mat``)."""
-    nc = controller.order
-    Ah, Bh, Ch = augmented(np.asarray(A)[None], np.asarray(B)[None], C, nc)
-    return _qmat(Ah[0]) + _qmat(Bh[0]) * _qmat(controller.matrix()) * _qmat(Ch)
+    """A_cl = Â + B̂ K Ĉ (eq. 20) in exact rational arithmetic (a flint ``fmpq_mat``).
 
-
-def _on_boundary_exactly(p, alpha: float) -> bool:
-    """True if p has a root t·d, t >= 0, on the boundary ray of direction d (rational d)."""
+    A, B, C: doubles (exact as they are) or object arrays of Fractions; the controller's
+    matrix as written (:meth:`Controller.exact_matrix`)."""
     import flint
 
-    a = Fraction(float(alpha))
+    A, B, C = (np.asarray(X, dtype=object) for X in (A, B, C))
+    nc = controller.order
+    n, l, m = A.shape[0], B.shape[1], C.shape[0]
+    N = n + nc
+
+    def block(rows: int, cols: int, parts) -> flint.fmpq_mat:
+        M = flint.fmpq_mat(rows, cols)
+        for (r0, c0), X in parts:
+            for (i, j), x in np.ndenumerate(X):
+                M[r0 + i, c0 + j] = _q(x)
+        return M
+
+    eye = np.eye(nc, dtype=int).astype(object)
+    Ah = block(N, N, [((0, 0), A)])
+    Bh = block(N, l + nc, [((0, 0), B), ((n, l), eye)])
+    Ch = block(m + nc, N, [((0, 0), C), ((m, n), eye)])
+    return Ah + Bh * _qmat(controller.exact_matrix()) * Ch
+
+
+def _on_boundary_exactly(p, alpha) -> bool:
+    """True if p has a root t·d, t >= 0, on the boundary ray of direction d (rational d),
+    or the root 0.  ``alpha``: the exact α, or None when the ray is απ/2 + δ with a rational
+    δ > 0 (then no algebraic root but 0 lies on it: e^{iδ} is transcendental)."""
+    import flint
+
+    a = alpha  # the exact α (a Fraction), or None: the ray's direction is irrational
     dirs = {Fraction(1, 2): (1, 1), Fraction(1): (0, 1), Fraction(3, 2): (-1, 1)}
     coeffs = [Fraction(int(c.p), int(c.q)) for c in p.coeffs()]  # p(λ) = Σ c_k λ^k
     if coeffs and coeffs[0] == 0:
         return True  # λ = 0
-    if a not in dirs:
+    if a is None or a not in dirs:
         return False
     c, s = dirs[a]
     re, im, dk = [], [], complex(1, 0)
@@ -89,23 +118,25 @@ def _on_boundary_exactly(p, alpha: float) -> bool:
     return False
 
 
-def _classify_root(z, alpha_q, acb_pi) -> str:
-    """stable / unstable / undecided for one root ball z (acb), exact α."""
+def _classify_root(z, phi, half_pi) -> str:
+    """stable / unstable / undecided for one root ball z (acb) and the unstable sector
+    |arg λ| <= φ (an arb; ``half_pi``: whether φ = π/2 exactly)."""
     import flint
 
     x, y = z.real, abs(z.imag)
-    phi = flint.arb(alpha_q) * acb_pi / 2
-    if alpha_q < 1:  # unstable sector: x >= 0 and y <= tan(φ) x
+    if half_pi:
+        return "stable" if x < 0 else ("unstable" if x >= 0 else "undecided")
+    pi = flint.arb.pi()
+    if phi < pi / 2:  # unstable sector: x >= 0 and y <= tan(φ) x
         t = phi.tan()
         if x < 0 or y > t * x:
             return "stable"
         if x >= 0 and y <= t * x:
             return "unstable"
         return "undecided"
-    if alpha_q == 1:
-        return "stable" if x < 0 else ("unstable" if x >= 0 else "undecided")
-    psi = acb_pi - phi  # stable cone about the negative real axis: |arg(−λ)| < ψ, ψ < π/2
-    t = psi.tan()
+    if not phi > pi / 2:
+        return "undecided"
+    t = (pi - phi).tan()  # stable cone about the negative real axis: |arg(−λ)| < π − φ
     w = -x
     if w > 0 and y < t * w:
         return "stable"
@@ -114,29 +145,36 @@ def _classify_root(z, alpha_q, acb_pi) -> str:
     return "undecided"
 
 
-def classify_matrix(Acl, alpha: float, precisions: tuple[int, ...] = (64, 256, 1024)) -> \
-        MemberStability:
-    """Classify an exact ``fmpq_mat`` (or a float matrix, taken as exact)."""
+def classify_matrix(Acl, alpha, precisions: tuple[int, ...] = (64, 256, 1024),
+                    delta=0) -> MemberStability:
+    """Classify an exact ``fmpq_mat`` (or a float matrix, taken as exact) against the
+    sector |arg λ| > απ/2 + δ, with α and δ exact (Fractions, :class:`folmi.exactnum.Exact`
+    or doubles as they are)."""
     import flint
+
+    from .exactnum import fraction
 
     if isinstance(Acl, np.ndarray):
         Acl = _qmat(Acl)
     if Acl.nrows() == 0:
         return MemberStability("stable", None, 0, 0)
     p = Acl.charpoly()
-    alpha_q = flint.fmpq(Fraction(float(alpha)).numerator, Fraction(float(alpha)).denominator)
-    if _on_boundary_exactly(p, alpha):
+    a, d = fraction(alpha), fraction(delta)
+    if d < 0:
+        raise ValueError("the stability margin must be >= 0")
+    if _on_boundary_exactly(p, a if not d else None):
         return MemberStability("boundary", _boundary_root(p), p.degree(), 0)
     old = flint.ctx.prec
     try:
         undecided = None
         for prec in precisions:
             flint.ctx.prec = prec
-            pi = flint.arb.pi()
+            phi = flint.arb(_q(a)) * flint.arb.pi() / 2 + flint.arb(_q(d))
+            half_pi = d == 0 and a == 1
             roots = p.complex_roots()
             undecided = None
             for z, _mult in roots:
-                cls = _classify_root(z, alpha_q, pi)
+                cls = _classify_root(z, phi, half_pi)
                 if cls == "unstable":
                     return MemberStability("unstable", _mid(z), p.degree(), prec)
                 if cls == "undecided" and undecided is None:
@@ -160,10 +198,12 @@ def _boundary_root(p) -> tuple[float, float] | None:
     return _mid(z)
 
 
-def classify_member(A, B, C, controller: Controller, alpha: float,
-                    decay: float = 0.0) -> MemberStability:
+def classify_member(A, B, C, controller: Controller, alpha, decay=0, delta=0) -> \
+        MemberStability:
     """Exact stability of the member (A, B) in closed loop with the controller (of
-    A_cl + σI for a decay rate σ: the region shifted left by σ)."""
+    A_cl + σI for a decay rate σ: the region shifted left by σ), against the sector
+    |arg λ| > απ/2 + δ.  Every argument is exact: doubles as they are, Fractions,
+    :class:`folmi.exactnum.Exact`, and the controller as written."""
     import flint
 
     M = exact_closed_loop(A, B, C, controller)
@@ -171,4 +211,14 @@ def classify_member(A, B, C, controller: Controller, alpha: float,
         N = M.nrows()
         M = M + _q(decay) * flint.fmpq_mat(N, N, [1 if i == j else 0 for i in range(N)
                                                  for j in range(N)])
-    return classify_matrix(M, alpha)
+    return classify_matrix(M, alpha, delta=delta)
+
+
+def classify_plant_member(plant, A, B, controller: Controller, decay=0) -> \
+        tuple[MemberStability, np.ndarray, np.ndarray]:
+    """Exact stability of a member of the box as written: the doubles (A, B) are taken to
+    the rational member inside the exact box (:meth:`IntervalPlant.exact_member`), with C
+    and the region (α, δ) as written.  Returns (stability, exact A, exact B)."""
+    Aq, Bq = plant.exact_member(A, B)
+    alpha, delta = plant.exact_sector()
+    return classify_member(Aq, Bq, plant.qC, controller, alpha, decay, delta), Aq, Bq

@@ -12,20 +12,16 @@ A ``control.StateSpace`` has no fractional order: the order α is an argument of
 constructors and stays in the plant (``plant.alpha``); :func:`nominal_statespace` drops it,
 so the StateSpace it returns is the plant with s^α read as s.
 
-Bounds are rounded outward.  For a radius r (``rel * |a0|`` or ``abs``) the lower bound is
-the largest double <= a0 − r and the upper bound the smallest double >= a0 + r, both for
-the exact values of the doubles a0, ``rel`` and ``abs`` (rational arithmetic).  The box
-therefore contains every matrix within the requested radii, and a ``certified`` verdict
-covers at least the uncertainty asked for; where a0 ± r is a double (``rel=0.25`` on
-a0 = −1, say) the bounds are exactly a0 ± r.  python-control is imported only by the
+Bounds are exact.  For a radius r (``rel * |a0|`` or ``abs``) the bounds are a0 − r and
+a0 + r as rationals, for the exact values of the doubles a0, ``rel`` and ``abs``; the plant
+keeps them (``IntervalMatrix.exact``), its doubles are the nearest ones, and every proof
+covers the exact box.  python-control is imported only by the
 functions that need it.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -88,33 +84,14 @@ def _bounds_dict(value: Any, option: str, nominal: dict[str, np.ndarray]
     return out
 
 
-def _down(q: Fraction) -> float:
-    """The largest double <= q."""
-    try:
-        f = float(q)  # correctly rounded to nearest
-    except OverflowError:
-        raise ValueError("a bound overflows double precision") from None
-    if Fraction(f) > q:
-        f = math.nextafter(f, -math.inf)
-    if not math.isfinite(f):
-        raise ValueError("a bound overflows double precision")
-    return f
-
-
-def _up(q: Fraction) -> float:
-    """The smallest double >= q."""
-    return -_down(-q)
-
-
 def _box(nominal: np.ndarray, factor: np.ndarray, relative: bool) -> IntervalMatrix:
-    """[a0 − r, a0 + r] rounded outward, r = factor·abs(a0) (relative) or factor (absolute)."""
-    lo, hi = nominal.copy(), nominal.copy()
-    for idx in np.ndindex(nominal.shape):
-        a, s = Fraction(float(nominal[idx])), Fraction(float(factor[idx]))
-        r = s * abs(a) if relative else s
-        if r:  # r == 0: the entry stays certain, exactly the nominal value (also -0.0)
-            lo[idx], hi[idx] = _down(a - r), _up(a + r)
-    return IntervalMatrix(lo, hi)
+    """[a0 − r, a0 + r] exactly (rationals), r = factor·abs(a0) (relative) or factor
+    (absolute); doubles are exact as they are, Fractions and Decimals as written."""
+    from .exactnum import fractions
+
+    a, s = fractions(nominal), fractions(factor)
+    r = s * abs(a) if relative else s
+    return IntervalMatrix.from_exact(a - r, a + r)
 
 
 def plant_from_arrays(
@@ -134,7 +111,7 @@ def plant_from_arrays(
     Give at most one kind of uncertainty: ``rel`` (radius ``rel * abs(a0)`` per entry, so a
     negative entry gets the same relative spread as a positive one), ``abs`` (radius =
     abs), or explicit ``lower`` and ``upper`` bounds.  With none of them the plant is
-    certain.  Bounds from ``rel`` / ``abs`` are rounded outward (see :mod:`folmi.interop`).
+    certain.  Bounds from ``rel`` / ``abs`` are exact rationals (see :mod:`folmi.interop`).
 
     Parameters
     ----------

@@ -18,6 +18,8 @@ import stat
 import sys
 import tempfile
 import tomllib
+from decimal import Decimal
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -131,12 +133,13 @@ def _depth_problem(data: Any, limit: int = MAX_NESTING) -> str | None:
     return None
 
 
-def read_mapping(path: str | os.PathLike) -> dict:
+def read_mapping(path: str | os.PathLike, exact: bool = False) -> dict:
     """The top-level table of a .toml or .json file, or InputError (one line).
 
     Only regular files of at most 16 MB are read (:func:`read_limited`); nesting deeper
     than 256 levels, integers with more than 4300 digits and (JSON) repeated keys are
-    refused.
+    refused.  With ``exact``, numbers with a fraction or exponent are read as
+    :class:`decimal.Decimal` (exactly as written) instead of float.
     """
     if not isinstance(path, str | os.PathLike):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
@@ -147,10 +150,12 @@ def read_mapping(path: str | os.PathLike) -> dict:
     raw = read_limited(path)
     try:
         text = raw.decode("utf-8")
+        pf = Decimal if exact else float
         if suffix == ".json":
-            data = json.loads(text, object_pairs_hook=_json_object)
+            data = json.loads(text, object_pairs_hook=_json_object, parse_float=pf,
+                              parse_constant=_json_constant)
         else:
-            data = tomllib.loads(text)
+            data = tomllib.loads(text, parse_float=pf)
     except UnicodeDecodeError:
         raise InputError(src, "", "file is not UTF-8 text") from None
     except _DuplicateKey as exc:
@@ -176,12 +181,24 @@ def read_mapping(path: str | os.PathLike) -> dict:
     return data
 
 
-def _finite(x: int | float) -> bool:
-    """math.isfinite, but False (not OverflowError) for a JSON integer beyond float range."""
+def _json_constant(name: str) -> float:
+    """NaN, Infinity and -Infinity in JSON (not JSON, but Python writes them): as floats, so
+    the readers refuse them with a clear message."""
+    return float(name)
+
+
+def _finite(x: int | float | Decimal) -> bool:
+    """math.isfinite, but False (not OverflowError) for a number beyond the float range."""
     try:
+        if isinstance(x, Decimal):
+            return x.is_finite() and math.isfinite(float(x))
         return math.isfinite(x)
     except OverflowError:
         return False
+
+
+def _is_number(x: Any) -> bool:
+    return not isinstance(x, bool) and isinstance(x, int | float | Decimal)
 
 
 def _short(x: Any) -> str:
@@ -192,14 +209,20 @@ def _short(x: Any) -> str:
 
 
 def _matrix(value: Any, src: str, key: str, allow_empty: bool = False) -> np.ndarray:
-    """A finite real 2-D matrix given as a list of rows."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    """A finite real 2-D matrix given as a list of rows (the nearest doubles)."""
+    return _qmatrix(value, src, key, allow_empty)[0]
+
+
+def _qmatrix(value: Any, src: str, key: str,
+             allow_empty: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_matrix` and the same matrix exactly as written (object array of Fraction)."""
+    if _is_number(value):
         value = [[value]]
     if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
         raise InputError(src, key, "expected a matrix as a list of rows, e.g. [[1.0, 2.0]]")
     if not value:
         if allow_empty:
-            return np.zeros((0, 0))
+            return np.zeros((0, 0)), np.zeros((0, 0), dtype=object)
         raise InputError(src, key, "matrix is empty")
     widths = {len(r) for r in value}
     if len(widths) != 1:
@@ -208,14 +231,19 @@ def _matrix(value: Any, src: str, key: str, allow_empty: bool = False) -> np.nda
         raise InputError(src, key, "matrix has no columns")
     for r in value:
         for x in r:
-            if isinstance(x, bool) or not isinstance(x, (int, float)):
+            if not _is_number(x):
                 raise InputError(src, key, f"non-numeric entry {_short(x)}")
             if not _finite(x):
                 raise InputError(src, key, f"non-finite entry {_short(x)} (NaN, Inf or too large)")
             if abs(x) > MAX_ENTRY:
                 raise InputError(src, key, f"entry {float(x):.3g} too large (|entry| <= "
                                  f"{MAX_ENTRY:.0e}: larger values overflow double precision)")
-    return np.array(value, dtype=float).reshape(len(value), widths.pop())
+    shape = (len(value), widths.pop())
+    q = np.empty(shape, dtype=object)
+    for i, r in enumerate(value):
+        for j, x in enumerate(r):
+            q[i, j] = Fraction(x)  # exact for int, Decimal and float
+    return np.array([[float(x) for x in r] for r in value], dtype=float).reshape(shape), q
 
 
 def _unknown(data: dict, allowed: set, src: str, prefix: str = "") -> None:
@@ -233,25 +261,31 @@ def _interval(value: Any, src: str, key: str) -> IntervalMatrix:
         for sub in ("lower", "upper"):
             if sub not in value:
                 raise InputError(src, f"{key}.{sub}", "missing key")
-        lo = _matrix(value["lower"], src, f"{key}.lower")
-        hi = _matrix(value["upper"], src, f"{key}.upper")
-        if lo.shape == hi.shape:  # upper -0.0 over lower 0.0 is the same number, but numpy's
-            hi = np.where((hi == 0) & (lo == 0), lo, hi)  # uniform() says "high - low < 0"
+        lo, qlo = _qmatrix(value["lower"], src, f"{key}.lower")
+        hi, qhi = _qmatrix(value["upper"], src, f"{key}.upper")
         if lo.shape != hi.shape:
             raise InputError(src, key, f"lower is {lo.shape[0]}x{lo.shape[1]} but upper is "
                              f"{hi.shape[0]}x{hi.shape[1]}")
-        bad = np.argwhere(lo > hi)
+        bad = np.argwhere(qlo > qhi)  # exactly as written
         if bad.size:
             i, j = bad[0]
             raise InputError(src, key, f"lower > upper at entry ({i + 1}, {j + 1}): "
-                             f"{lo[i, j]} > {hi[i, j]}")
-        return IntervalMatrix(lo, hi)
-    return IntervalMatrix.certain(_matrix(value, src, key))
+                             f"{_exact_text(qlo[i, j])} > {_exact_text(qhi[i, j])}")
+        return IntervalMatrix.from_exact(qlo, qhi)
+    _, q = _qmatrix(value, src, key)
+    return IntervalMatrix.from_exact(q, q)
+
+
+def _exact_text(q: Fraction) -> str:
+    from .exactnum import decimal_string
+
+    text = decimal_string(q)
+    return text if len(text) <= 24 else f"{float(q):.17g}"
 
 
 def _nominal_interval(value: dict, src: str, key: str) -> IntervalMatrix:
     """``nominal`` with ``relative`` (a number or a matrix: radius = relative·|nominal|) or
-    ``radius`` (absolute); bounds rounded outward, so the box contains the request."""
+    ``radius`` (absolute); the bounds exactly, in rationals from the decimals as written."""
     from .interop import _box
 
     extra = sorted({"lower", "upper"} & set(value))
@@ -261,14 +295,14 @@ def _nominal_interval(value: dict, src: str, key: str) -> IntervalMatrix:
     kinds = [k for k in ("relative", "radius") if k in value]
     if len(kinds) != 1:
         raise InputError(src, key, "nominal needs exactly one of relative or radius")
-    nom = _matrix(value["nominal"], src, f"{key}.nominal")
+    _, nom = _qmatrix(value["nominal"], src, f"{key}.nominal")
     raw = value[kinds[0]]
-    if isinstance(raw, int | float) and not isinstance(raw, bool):
-        fac = np.full(nom.shape, float(raw))
+    if _is_number(raw):
         if not _finite(raw):
             raise InputError(src, f"{key}.{kinds[0]}", f"non-finite value {_short(raw)}")
+        fac = np.full(nom.shape, Fraction(raw), dtype=object)
     else:
-        fac = _matrix(raw, src, f"{key}.{kinds[0]}")
+        _, fac = _qmatrix(raw, src, f"{key}.{kinds[0]}")
         if fac.shape != nom.shape:
             raise InputError(src, f"{key}.{kinds[0]}", f"must be {nom.shape[0]}x{nom.shape[1]} "
                              f"like nominal, got {fac.shape[0]}x{fac.shape[1]}")
@@ -276,7 +310,7 @@ def _nominal_interval(value: dict, src: str, key: str) -> IntervalMatrix:
         raise InputError(src, f"{key}.{kinds[0]}", "must be >= 0")
     try:
         return _box(nom, fac, relative=kinds[0] == "relative")
-    except ValueError as exc:
+    except (ValueError, OverflowError) as exc:
         raise InputError(src, f"{key}.{kinds[0]}", str(exc)) from None
 
 
@@ -309,17 +343,20 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
     for key in ("alpha", "A", "B", "C"):
         if key not in data:
             raise InputError(src, key, "missing key")
+    raw_alpha = data["alpha"]
     try:
-        alpha = validate.alpha(data["alpha"])
+        if not _is_number(raw_alpha) or not _finite(raw_alpha):
+            raise ValueError(f"must be a finite real number, got {_short(raw_alpha)}")
+        alpha = validate.alpha(float(raw_alpha))
     except (TypeError, ValueError) as exc:
         raise InputError(src, "alpha", str(exc).removeprefix("alpha ")) from None
     name = _string(data, "name", src)
     _string(data, "description", src)
     A = _interval(data["A"], src, "A")
     B = _interval(data["B"], src, "B")
-    C = _matrix(data["C"], src, "C")
+    C, qC = _qmatrix(data["C"], src, "C")
     try:
-        return IntervalPlant(alpha, A, B, C, name or Path(src).stem)
+        return IntervalPlant(alpha, A, B, C, name or Path(src).stem, qC, Fraction(raw_alpha))
     except (TypeError, ValueError) as exc:  # sizes: the model's own checks
         key = str(exc).split(" ", 1)[0]
         key = key if key in PLANT_KEYS else ""
@@ -327,8 +364,8 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
 
 
 def load_plant(path: str | os.PathLike) -> IntervalPlant:
-    """Read a plant file (.toml or .json)."""
-    return plant_from_dict(read_mapping(path), str(path))
+    """Read a plant file (.toml or .json); its numbers are the decimals as written."""
+    return plant_from_dict(read_mapping(path, exact=True), str(path))
 
 
 def controller_from_dict(
@@ -345,7 +382,7 @@ def controller_from_dict(
         _string(data, key, src)
     if "D_C" not in data:
         raise InputError(src, "D_C", "missing key")
-    D = _matrix(data["D_C"], src, "D_C")
+    D, qD = _qmatrix(data["D_C"], src, "D_C")
     order = data.get("order")
     if order is None:
         order = len(_matrix(data["A_C"], src, "A_C", allow_empty=True)) if "A_C" in data else 0
@@ -357,20 +394,21 @@ def controller_from_dict(
             if key in data and np.size(_matrix(data[key], src, key, allow_empty=True)) and \
                     np.any(_matrix(data[key], src, key, allow_empty=True)):
                 raise InputError(src, key, "must be empty or zero for order = 0")
-        ctrl = Controller.static(D)
+        ctrl = Controller(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((l, 0)), D, qD)
     else:
-        mats = {}
+        mats, qs = {}, {}
         for key in ("A_C", "B_C", "C_C"):
             if key not in data:
                 raise InputError(src, key, f"missing key (required for order = {order})")
-            mats[key] = _matrix(data[key], src, key)
+            mats[key], qs[key] = _qmatrix(data[key], src, key)
         want = {"A_C": (order, order), "B_C": (order, m), "C_C": (l, order)}
         for key, shape in want.items():
             if mats[key].shape != shape:
                 got = mats[key].shape
                 raise InputError(src, key, f"must be {shape[0]}x{shape[1]} for order {order} with "
                                  f"D_C {l}x{m}, got {got[0]}x{got[1]}")
-        ctrl = Controller(mats["A_C"], mats["B_C"], mats["C_C"], D)
+        ctrl = Controller(mats["A_C"], mats["B_C"], mats["C_C"], D,
+                          np.block([[qD, qs["C_C"]], [qs["B_C"], qs["A_C"]]]))
     if plant is not None:
         try:
             ctrl.check_fits(plant)
@@ -381,7 +419,7 @@ def controller_from_dict(
 
 def load_controller(path: str | os.PathLike, plant: IntervalPlant | None = None) -> Controller:
     """Read a controller file (.toml or .json, or the JSON written by ``folmi design``)."""
-    return controller_from_dict(read_mapping(path), str(path), plant)
+    return controller_from_dict(read_mapping(path, exact=True), str(path), plant)
 
 
 _FS_IOC_GETFLAGS = 0x80086601  # Linux: the inode flags of chattr / lsattr
@@ -557,28 +595,46 @@ def _toml_string(text: str) -> str:
     return '"' + "".join(out) + '"'
 
 
+def _toml_number(x) -> str:
+    """A TOML number that reads back exactly: a double's shortest repr, or a Fraction's
+    finite decimal expansion (a p/q that has none is written as its nearest double)."""
+    if isinstance(x, Fraction) and Fraction(float(x)) != x:
+        from .exactnum import decimal_string
+
+        text = decimal_string(x)
+        if "/" not in text:
+            return text if "." in text else text + ".0"
+        x = float(x)
+    return repr(float(x))
+
+
 def _toml_matrix(M: np.ndarray) -> str:
-    return "[" + ", ".join("[" + ", ".join(repr(float(x)) for x in row) + "]" for row in M) + "]"
+    return "[" + ", ".join("[" + ", ".join(_toml_number(x) for x in row) + "]" for row in M) + "]"
 
 
 def dump_plant_toml(plant: IntervalPlant, comment: str = "") -> str:
-    """A plant file (TOML) that :func:`load_plant` reads back exactly."""
+    """A plant file (TOML) that :func:`load_plant` reads back to the same box: exact bounds
+    as their exact decimals, doubles as their shortest decimal (which the file then means,
+    within half an ulp of the double)."""
     lines = [f"# {c}" for c in comment.splitlines()] if comment else []
-    lines += [f"name = {_toml_string(plant.name)}", f"alpha = {plant.alpha!r}",
-              f"C = {_toml_matrix(plant.C)}"]
+    C = plant.exact_C if plant.exact_C is not None else plant.C
+    lines += [f"name = {_toml_string(plant.name)}",
+              f"alpha = {_toml_number(plant.exact_alpha or plant.alpha)}", f"C = {_toml_matrix(C)}"]
     for key in ("A", "B"):
         M = getattr(plant, key)
-        lines += ["", f"[{key}]", f"lower = {_toml_matrix(M.lower)}",
-                  f"upper = {_toml_matrix(M.upper)}"]
+        lo, hi = M.exact if M.exact is not None else (M.lower, M.upper)
+        lines += ["", f"[{key}]", f"lower = {_toml_matrix(lo)}", f"upper = {_toml_matrix(hi)}"]
     return "\n".join(lines) + "\n"
 
 
 def dump_controller_toml(ctrl: Controller, comment: str = "") -> str:
-    """A controller file (TOML) that :func:`load_controller` reads back exactly."""
+    """A controller file (TOML) that :func:`load_controller` reads back to the same doubles
+    (exact entries as their exact decimals, doubles as their shortest decimal)."""
     lines = [f"# {c}" for c in comment.splitlines()] if comment else []
     lines.append(f"order = {ctrl.order}")
+    K, l, m = ctrl.exact if ctrl.exact is not None else ctrl.matrix(), ctrl.outputs, ctrl.inputs
     if ctrl.order:
-        for key in ("A_C", "B_C", "C_C"):
-            lines.append(f"{key} = {_toml_matrix(getattr(ctrl, key))}")
-    lines.append(f"D_C = {_toml_matrix(ctrl.D_C)}")
+        for key, M in (("A_C", K[l:, m:]), ("B_C", K[l:, :m]), ("C_C", K[:l, m:])):
+            lines.append(f"{key} = {_toml_matrix(M)}")
+    lines.append(f"D_C = {_toml_matrix(K[:l, :m])}")
     return "\n".join(lines) + "\n"

@@ -20,6 +20,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 import numpy as np
 
@@ -27,7 +28,6 @@ from . import validate
 from .defaults import SEARCH_VERTEX_LIMIT, SOLVER
 from .models import (
     Controller,
-    IntervalMatrix,
     IntervalPlant,
     augmented,
     closed_loop_batch,
@@ -52,11 +52,19 @@ class CriticalMember:
     delta: np.ndarray
     eigenvalue: tuple[float, float]
     exact: str = ""  # "unstable" | "boundary": proved in exact arithmetic
+    exact_A: np.ndarray | None = None  # the member proved unstable, exactly (Fractions)
+    exact_B: np.ndarray | None = None
 
     def to_dict(self) -> dict:
-        return {"scale": self.scale, "A": self.A.tolist(), "B": self.B.tolist(),
-                "delta": self.delta.tolist(), "eigenvalue": list(self.eigenvalue),
-                "exact": self.exact}
+        from .exactnum import decimal_strings
+
+        d = {"scale": self.scale, "A": self.A.tolist(), "B": self.B.tolist(),
+             "delta": self.delta.tolist(), "eigenvalue": list(self.eigenvalue),
+             "exact": self.exact}
+        if self.exact_A is not None:
+            d["decimal"] = {"A": decimal_strings(self.exact_A),
+                            "B": decimal_strings(self.exact_B)}
+        return d
 
 
 @dataclass
@@ -90,6 +98,7 @@ class RobustMargin:
     verdict: Verdict
     partition: Partition | None = None
     history: list = field(default_factory=list)
+    reason: str = ""  # what ended the search: tolerance | budget | no upper bound | certain
 
     @property
     def gap(self) -> float:
@@ -104,7 +113,7 @@ class RobustMargin:
                 "seconds": round(self.seconds, 4), "verdict": str(self.verdict),
                 "gap": None if not np.isfinite(self.gap) else self.gap,
                 "partition_leaves": self.partition.leaves if self.partition else 0,
-                "lower_certificate": self.lower_certificate}
+                "lower_certificate": self.lower_certificate, "reason": self.reason}
 
     @property
     def lower_certificate(self) -> str:
@@ -130,10 +139,17 @@ class _Family:
         self.k = len(self.rA) + len(self.rB)
         self.K = controller.matrix()
         _, _, self.Ch = augmented(self.A0[None], self.B0[None], plant.C, controller.order)
+        self._box = None
+
+    def box(self, rho: float) -> IntervalPlant:
+        """The box scaled by ρ about the exact midpoint (exact; the last one is kept)."""
+        if self._box is None or self._box[0] != rho:
+            self._box = (rho, scale_box(self.plant, rho))
+        return self._box[1]
 
     def members(self, rho: float, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Members (inside the box scaled by ρ exactly) for δ of shape (M, k)."""
-        return scale_box(self.plant, rho).members_from_signs(np.clip(delta, -1, 1))
+        """Members (doubles inside box(ρ)) for δ of shape (M, k)."""
+        return self.box(rho).members_from_signs(np.clip(delta, -1, 1))
 
     def closed_loops(self, rho: float, delta: np.ndarray) -> np.ndarray:
         """A_cl + σI of the members (σ the decay rate of the specified region)."""
@@ -245,11 +261,12 @@ def _directions(fam: _Family, rng: np.random.Generator, count: int = 4096) -> np
 
 
 def _confirm(fam: _Family, rho: float, delta: np.ndarray):
-    from .exact import classify_member
+    """Exact stability of the member at δ of box(ρ): (stability, A, B, exact A, exact B)."""
+    from .exact import classify_plant_member
 
     A, B = fam.members(rho, delta[None])
-    st = classify_member(A[0], B[0], fam.plant.C, fam.controller, fam.alpha, fam.decay)
-    return st, A[0], B[0]
+    st, Aq, Bq = classify_plant_member(fam.box(rho), A[0], B[0], fam.controller, fam.decay)
+    return st, A[0], B[0], Aq, Bq
 
 
 def _upper(fam: _Family, rho_hi: float, rng, deadline: float, tol: float,
@@ -303,29 +320,27 @@ def _upper(fam: _Family, rho_hi: float, rng, deadline: float, tol: float,
 
 
 def _member_if_unstable(fam: _Family, rho: float, delta: np.ndarray) -> CriticalMember | None:
-    st, A, B = _confirm(fam, rho, delta)
+    st, A, B, Aq, Bq = _confirm(fam, rho, delta)
     if not st.unstable:
         return None
-    scale = scale_of(fam.plant, A, B)
+    scale = scale_of(fam.plant, Aq, Bq)
     return CriticalMember(scale, A, B, _relative_delta(fam.plant, scale, (A, B)),
-                          st.eigenvalue or (np.nan, np.nan), st.status)
+                          st.eigenvalue or (np.nan, np.nan), st.status, Aq, Bq)
 
 
-def scale_of(plant: IntervalPlant, A: np.ndarray, B: np.ndarray) -> float:
-    """The smallest scale ρ (up to rounding, checked exactly) with (A, B) in box(ρ)."""
-    r = 0.0
-    for M, X in ((A, plant.A), (B, plant.B)):
-        rad = X.radius
-        mask = rad > 0
-        if mask.any():
-            r = max(r, float(np.max(np.abs(M[mask] - X.midpoint[mask]) / rad[mask])))
-    for _ in range(64):  # nudge up until membership holds exactly (bounds are rounded)
-        box = scale_box(plant, r)
-        if np.all(box.A.lower <= A) and np.all(A <= box.A.upper) and \
-                np.all(box.B.lower <= B) and np.all(B <= box.B.upper):
-            return r
-        r = float(np.nextafter(r, np.inf)) * (1 + 1e-15)
-    return r
+def scale_of(plant: IntervalPlant, A, B) -> float:
+    """The smallest double ρ with the member (A, B) in box(ρ), exactly: ρ >= max over the
+    uncertain entries of |m − mid| / rad with the box's exact midpoint and radius (A, B
+    rational object arrays, or doubles as they are)."""
+    from .exactnum import fractions, up
+
+    r = Fraction(0)
+    for M, X in ((fractions(A), plant.A), (fractions(B), plant.B)):
+        lo, hi = X.qlower, X.qupper
+        for i, j in X.uncertain_indices:
+            mid, rad = (lo[i, j] + hi[i, j]) / 2, (hi[i, j] - lo[i, j]) / 2
+            r = max(r, abs(M[i, j] - mid) / rad)
+    return up(r)
 
 
 # ---------------------------------------------------------------- lower bounds
@@ -335,7 +350,11 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
 
     A hint X (the parent box's best X) is tried first: a child box often needs no solve.
     """
-    from .certificates import direct_vertex_certificate, rigorous_vertex_check, vertex_certificate
+    from .certificates import (
+        direct_vertex_certificate,
+        rigorous_vertex_check,
+        vertex_certificate,
+    )
 
     Av, Bv = plant.vertices()
     Acl = closed_loop_batch(Av, Bv, plant.C, controller)
@@ -344,8 +363,8 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
     mv = matignon_margins(Acl, plant.alpha)
     if mv.min() < 0:
         return False, None, (Av[int(np.argmin(mv))], Bv[int(np.argmin(mv))])
-    if X_hint is not None and rigorous_vertex_check(Av, Bv, plant.C, controller, X_hint,
-                                                    plant.alpha, decay=decay).holds:
+    if X_hint is not None and rigorous_vertex_check(plant, controller, X_hint,
+                                                    plant.alpha, decay).holds:
         return True, X_hint, None
     if solver == "CLARABEL":
         X, t = direct_vertex_certificate(Acl, plant.alpha)
@@ -356,14 +375,9 @@ def _certify_box(plant: IntervalPlant, controller: Controller, solver: str,
         X = cert.P if cert.holds else None
         if X is None:
             return False, cert.P, None
-    if rigorous_vertex_check(Av, Bv, plant.C, controller, X, plant.alpha, decay=decay).holds:
+    if rigorous_vertex_check(plant, controller, X, plant.alpha, decay).holds:
         return True, X, None
     return False, X, None
-
-
-def _sub_plant(plant: IntervalPlant, loA, hiA, loB, hiB) -> IntervalPlant:
-    return IntervalPlant(plant.alpha, IntervalMatrix(loA, hiA), IntervalMatrix(loB, hiB),
-                         plant.C, plant.name)
 
 
 LEAF_METHODS = ("zero-exclusion", "vertex-lmi")
@@ -409,10 +423,10 @@ def certify_partition(plant: IntervalPlant, controller: Controller, solver: str 
     entries = [("A", int(i), int(j)) for i, j in iA] + [("B", int(i), int(j)) for i, j in iB]
     root: dict = {}
     if method == "zero-exclusion":
-        from .exact import classify_member
+        from .exact import classify_plant_member
 
         A0, B0 = plant.A.lower, plant.B.lower  # a member (vertex 0) proved stable exactly
-        st = classify_member(A0, B0, plant.C, controller, plant.alpha, decay)
+        st, _, _ = classify_plant_member(plant, A0, B0, controller, decay)
         if st.status != "stable":
             return (Partition(root, 0, 0.0, False, method), 1,
                     (A0.copy(), B0.copy()) if st.unstable else None)
@@ -437,13 +451,12 @@ def _branch(plant, controller, solver, deadline, max_nodes, decay, entries, root
         nodes += 1
         shown.update()
         shown.set_postfix_str(f"{leaves} certified, {100 * covered:.1f}% of the box")
-        sub = _sub_plant(plant, loA, hiA, loB, hiB)
+        sub = plant.sub_box(loA, hiA, loB, hiB)  # faces at the bounds: the exact bounds
         ok, payload, bad, score = leaf(sub, controller, solver, hint, decay)
         if bad is not None:
-            from .exact import classify_member
+            from .exact import classify_plant_member
 
-            if classify_member(bad[0], bad[1], plant.C, controller, plant.alpha,
-                               decay).unstable:
+            if classify_plant_member(plant, bad[0], bad[1], controller, decay)[0].unstable:
                 return Partition(root, leaves, covered, False, method), nodes, bad
         if ok:
             node[key] = payload
@@ -582,24 +595,22 @@ def robust_margin(
     say = progress or (lambda _m: None)
     deadline = t0 + budget
     decay = validate.real(decay, "decay", 0)
-    if stability_margin:
-        from .lmi import sector_alpha
-
-        plant = IntervalPlant(sector_alpha(plant.alpha, stability_margin), plant.A, plant.B,
-                              plant.C, plant.name)
+    validate.loop_magnitude(plant, controller)
+    plant = plant.with_stability_margin(
+        validate.real(stability_margin, "stability_margin", 0))  # exact (α, δ) kept
     fam = _Family(plant, controller, decay)
     rng = np.random.default_rng(seed)
     history = []
     crit = _upper(fam, RHO_MAX, rng, t0 + 0.4 * budget, tolerance, say) if fam.k else None
     upper = crit.scale if crit is not None else np.inf
     if crit is None and fam.k == 0:  # a certain plant: stable or not, no scaling matters
-        from .exact import classify_member
+        from .exact import classify_plant_member
 
-        st = classify_member(*plant.nominal(), plant.C, controller, plant.alpha, decay)
+        A0, B0 = plant.nominal()
+        st, Aq, Bq = classify_plant_member(plant, A0, B0, controller, decay)
         if st.unstable:
-            A0, B0 = plant.nominal()
             crit = CriticalMember(0.0, A0, B0, np.zeros(0), st.eigenvalue or (np.nan, np.nan),
-                                  st.status)
+                                  st.status, Aq, Bq)
             upper = 0.0
     history.append({"stage": "upper", "upper": upper, "seconds": time.perf_counter() - t0})
     cp_lim = 0.0
@@ -642,8 +653,16 @@ def robust_margin(
         verdict = Verdict.VIOLATED
     else:
         verdict = Verdict.INCONCLUSIVE
+    if not fam.k:
+        reason = "certain"  # no scaling changes a certain plant
+    elif lower > 0 and upper / lower - 1 < tolerance:
+        reason = "tolerance"
+    elif not np.isfinite(upper) and time.perf_counter() < deadline:
+        reason = "no upper bound"  # no unstable member up to RHO_MAX
+    else:
+        reason = "budget"  # the time ran out before the bracket met the tolerance
     return RobustMargin(lower, upper, tolerance, crit, cp_lim, nodes, time.perf_counter() - t0,
-                        verdict, partition, history)
+                        verdict, partition, history, reason)
 
 
 def _relative_delta(plant: IntervalPlant, rho: float, member) -> np.ndarray:

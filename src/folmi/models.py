@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, fields
+from fractions import Fraction
 
 import numpy as np
 
@@ -19,9 +20,14 @@ __all__ = ["IntervalMatrix", "IntervalPlant", "Controller", "closed_loop", "clos
 
 
 def _key(value) -> object:
-    """A hashable, exact key of a field: arrays by shape and bytes, the rest as they are."""
+    """A hashable, exact key of a field: arrays by shape and bytes (object arrays by their
+    values), the rest as they are."""
     if isinstance(value, np.ndarray):
+        if value.dtype == object:
+            return (value.shape, tuple(value.ravel()))
         return (value.shape, value.dtype.str, value.tobytes())
+    if isinstance(value, tuple):
+        return tuple(_key(v) for v in value)
     if isinstance(value, IntervalMatrix | IntervalPlant | Controller):
         return value._key()
     return value
@@ -48,14 +54,45 @@ def _as_matrix(value, name: str) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class IntervalMatrix(_ArrayValue):
-    """Element-wise interval matrix [lower, upper] (eq. 2-3)."""
+    """Element-wise interval matrix [lower, upper] (eq. 2-3).
+
+    ``lower`` and ``upper`` are doubles.  ``exact`` (optional) holds the bounds as written,
+    object arrays of :class:`fractions.Fraction` (a file's decimals); the doubles are then
+    their nearest doubles, and every proof covers the exact box (:meth:`bound_radii`).
+    Without ``exact`` the doubles are the exact bounds.  An entry is uncertain iff its
+    exact lower bound is below its exact upper bound.
+    """
 
     lower: np.ndarray
     upper: np.ndarray
+    exact: tuple | None = None
 
     def __post_init__(self) -> None:
-        lo = _as_matrix(self.lower, "lower") + 0.0  # + 0.0 turns -0.0 into 0.0
-        hi = _as_matrix(self.upper, "upper") + 0.0
+        if self.exact is not None:
+            qlo, qhi = (np.asarray(q, dtype=object) for q in self.exact)
+            if qlo.shape != qhi.shape:
+                raise ValueError(f"lower has shape {qlo.shape} but upper has shape {qhi.shape}")
+            from .exactnum import fractions, nearest
+
+            qlo, qhi = fractions(qlo), fractions(qhi)
+            bad = np.argwhere(qlo > qhi) if qlo.size else np.zeros((0, 2))
+            if bad.size:
+                i, j = bad[0]
+                raise ValueError(f"lower > upper at entry ({i + 1}, {j + 1})")
+            try:
+                lo = np.vectorize(nearest, otypes=[float])(qlo) if qlo.size else \
+                    np.zeros(qlo.shape)
+                hi = np.vectorize(nearest, otypes=[float])(qhi) if qhi.size else \
+                    np.zeros(qhi.shape)
+            except OverflowError:
+                raise ValueError("a bound overflows double precision") from None
+            lo, hi = validate.matrix(lo, "lower") + 0.0, validate.matrix(hi, "upper") + 0.0
+            exact = None if _exact_as_floats(qlo, lo) and _exact_as_floats(qhi, hi) \
+                else (qlo, qhi)
+            object.__setattr__(self, "exact", exact)
+        else:
+            lo = _as_matrix(self.lower, "lower") + 0.0  # + 0.0 turns -0.0 into 0.0
+            hi = _as_matrix(self.upper, "upper") + 0.0
         if lo.shape != hi.shape:
             raise ValueError(f"lower has shape {lo.shape} but upper has shape {hi.shape}")
         bad = np.argwhere(lo > hi)
@@ -73,6 +110,39 @@ class IntervalMatrix(_ArrayValue):
         arr = _as_matrix(value, "matrix")
         return cls(arr, arr.copy())
 
+    @classmethod
+    def from_exact(cls, lower, upper) -> IntervalMatrix:
+        """The box [lower, upper] of exact rationals (anything :func:`folmi.exactnum.fraction`
+        reads: Fractions, Decimals, ints, decimal strings, floats as the doubles they are)."""
+        return cls(None, None, (np.asarray(lower, dtype=object), np.asarray(upper, dtype=object)))
+
+    def as_doubles(self) -> IntervalMatrix:
+        """The box of the nearest doubles, taken as exact (what a double-only tool sees)."""
+        return IntervalMatrix(self.lower, self.upper)
+
+    @property
+    def qlower(self) -> np.ndarray:
+        """The exact lower bounds (object array of Fraction)."""
+        from .exactnum import fractions
+
+        return self.exact[0] if self.exact is not None else fractions(self.lower)
+
+    @property
+    def qupper(self) -> np.ndarray:
+        """The exact upper bounds (object array of Fraction)."""
+        from .exactnum import fractions
+
+        return self.exact[1] if self.exact is not None else fractions(self.upper)
+
+    def bound_radii(self) -> tuple[np.ndarray, np.ndarray]:
+        """Upward-rounded distances of ``lower`` and ``upper`` from the exact bounds."""
+        from .exactnum import radius
+
+        if self.exact is None:
+            z = np.zeros(self.shape)
+            return z, z
+        return radius(self.exact[0], self.lower), radius(self.exact[1], self.upper)
+
     @property
     def shape(self) -> tuple[int, int]:
         return self.lower.shape  # type: ignore[return-value]
@@ -88,13 +158,20 @@ class IntervalMatrix(_ArrayValue):
         return (self.upper - self.lower) / 2
 
     @property
+    def uncertain_mask(self) -> np.ndarray:
+        """Which entries are uncertain: exact lower < exact upper (a subnormal width too)."""
+        if self.exact is not None:
+            return np.asarray(self.exact[0] < self.exact[1], dtype=bool).reshape(self.shape)
+        return self.lower < self.upper
+
+    @property
     def uncertain_indices(self) -> np.ndarray:
-        """Row-major (i, j) pairs of the entries with a positive radius, shape (k, 2)."""
-        return np.argwhere(self.radius > 0)
+        """Row-major (i, j) pairs of the uncertain entries, shape (k, 2)."""
+        return np.argwhere(self.uncertain_mask)
 
     @property
     def is_certain(self) -> bool:
-        return not np.any(self.radius > 0)
+        return not np.any(self.uncertain_mask)
 
     def contains(self, X, tol: float = 1e-12) -> bool:
         """True if every entry of X lies in its interval (up to tol)."""
@@ -104,6 +181,22 @@ class IntervalMatrix(_ArrayValue):
             and np.all(X >= self.lower - tol)
             and np.all(X <= self.upper + tol)
         )
+
+    def contains_exactly(self, Xq) -> bool:
+        """True if every entry of the rational (or float) matrix Xq lies in its exact
+        interval."""
+        from .exactnum import fractions
+
+        Xq = fractions(Xq)
+        return bool(Xq.shape == self.shape and np.all(self.qlower <= Xq)
+                    and np.all(Xq <= self.qupper))
+
+    def exact_member(self, X) -> np.ndarray:
+        """The rational member for the doubles X (r, c): entries equal to a bound's double are
+        that bound exactly, others are clamped into the exact box (object array)."""
+        from .exactnum import clamp
+
+        return clamp(X, self.qlower, self.qupper, self.lower, self.upper)
 
     def from_signs(self, delta: np.ndarray) -> np.ndarray:
         """Members A0 + Σ δ_ij γ_ij e_i e_jᵀ for δ of shape (K, k) in [-1, 1]: (K, r, c).
@@ -122,6 +215,20 @@ class IntervalMatrix(_ArrayValue):
             out[:, i, j] = vals
         return out
 
+    def vertex_radii(self, signs: np.ndarray) -> np.ndarray:
+        """Radii (K, r, c) of balls about :meth:`from_signs` (signs ±1) that contain the exact
+        vertices: the bounds' rounding radii (zeros when the doubles are exact)."""
+        signs = np.atleast_2d(np.asarray(signs, dtype=float))
+        if self.exact is None:
+            return np.zeros((signs.shape[0], *self.shape))
+        rlo, rhi = self.bound_radii()
+        out = np.repeat(np.maximum(rlo, rhi)[None], signs.shape[0], axis=0)  # certain: equal
+        idx = self.uncertain_indices
+        if idx.size:
+            i, j = idx[:, 0], idx[:, 1]
+            out[:, i, j] = np.where(signs >= 1, rhi[i, j], rlo[i, j])
+        return out
+
     def vertices(self) -> np.ndarray:
         """All 2^k vertices (corners of the uncertain entries), shape (2^k, r, c)."""
         return self.from_signs(sign_patterns(len(self.uncertain_indices)))
@@ -131,6 +238,48 @@ class IntervalMatrix(_ArrayValue):
         rng = np.random.default_rng(seed)
         out = rng.uniform(self.lower, self.upper, size=(count, *self.shape))
         return np.clip(out, self.lower, self.upper)  # uniform() may round onto upper + ulp
+
+    def scaled(self, rho) -> IntervalMatrix:
+        """The box mid ± ρ·rad about the exact midpoint, computed exactly (ρ as the double,
+        or the :class:`folmi.exactnum.Exact`, it is); certain entries stay as they are."""
+        from .exactnum import fraction
+
+        r = fraction(rho)
+        qlo, qhi = self.qlower, self.qupper
+        mid, rad = (qlo + qhi) / 2, (qhi - qlo) / 2
+        return IntervalMatrix.from_exact(mid - r * rad, mid + r * rad)
+
+    def sub_box(self, lo: np.ndarray, hi: np.ndarray) -> IntervalMatrix:
+        """The sub-box [lo, hi] (doubles) of this box: a face at a bound's double is that
+        exact bound (so sub-boxes cover the exact box), any other face is the double."""
+        if self.exact is None:
+            return IntervalMatrix(lo, hi)
+        from .exactnum import fractions
+
+        qlo = np.where(lo == self.lower, self.qlower, fractions(lo))
+        qhi = np.where(hi == self.upper, self.qupper, fractions(hi))
+        return IntervalMatrix.from_exact(qlo, qhi)
+
+
+def split_box(box: IntervalMatrix, i: int, j: int, at) -> tuple[IntervalMatrix, IntervalMatrix]:
+    """The two halves of ``box`` cut at entry (i, j) = ``at`` (exact as given): [lo, at] and
+    [at, hi]; ValueError if ``at`` is not in the entry's exact interval."""
+    from .exactnum import fraction
+
+    q = fraction(at)
+    lo, hi = box.qlower.copy(), box.qupper.copy()
+    if not lo[i, j] <= q <= hi[i, j]:
+        raise ValueError(f"the cut {float(q):.17g} lies outside the entry's interval")
+    hi1, lo2 = hi.copy(), lo.copy()
+    hi1[i, j] = q
+    lo2[i, j] = q
+    return IntervalMatrix.from_exact(lo, hi1), IntervalMatrix.from_exact(lo2, hi)
+
+
+def _exact_as_floats(q: np.ndarray, f: np.ndarray) -> bool:
+    from .exactnum import is_float_exact
+
+    return is_float_exact(q, f)
 
 
 def sign_patterns(k: int) -> np.ndarray:
@@ -156,8 +305,17 @@ class IntervalPlant(_ArrayValue):
     B: IntervalMatrix
     C: np.ndarray
     name: str = ""
+    exact_C: np.ndarray | None = None  # C as written (Fractions), if not the doubles of C
+    exact_alpha: object = None  # α as written (a Fraction), if not the double alpha
+    sector: tuple | None = None  # (α, δ) exactly, when alpha is α' = α + 2δ/π (a margin δ)
 
     def __post_init__(self) -> None:
+        from .exactnum import fraction, fractions, is_float_exact
+
+        if self.exact_alpha is not None:
+            q = fraction(self.exact_alpha)
+            object.__setattr__(self, "exact_alpha", None if Fraction(float(self.alpha)) == q
+                               else q)
         object.__setattr__(self, "alpha", validate.alpha(self.alpha))
         for key in ("A", "B"):
             if not isinstance(getattr(self, key), IntervalMatrix):
@@ -176,6 +334,94 @@ class IntervalPlant(_ArrayValue):
             raise ValueError(f"C must have {n} columns (as A), got shape {C.shape}")
         C.setflags(write=False)
         object.__setattr__(self, "C", C)
+        if self.exact_C is not None:
+            qC = fractions(self.exact_C)
+            if qC.shape != C.shape:
+                raise ValueError(f"exact_C has shape {qC.shape} but C has shape {C.shape}")
+            object.__setattr__(self, "exact_C", None if is_float_exact(qC, C) else qC)
+
+    # --- exact semantics (the numbers as written) ---------------------------------------
+    @property
+    def qalpha(self) -> Fraction:
+        """α as written (exact)."""
+        return self.exact_alpha if self.exact_alpha is not None else Fraction(self.alpha)
+
+    @property
+    def qC(self) -> np.ndarray:
+        """C as written (object array of Fraction)."""
+        from .exactnum import fractions
+
+        return self.exact_C if self.exact_C is not None else fractions(self.C)
+
+    @property
+    def C_radius(self) -> np.ndarray:
+        """Upward-rounded distance of the doubles C from C as written."""
+        from .exactnum import radius
+
+        return radius(self.exact_C, self.C)
+
+    def exact_sector(self) -> tuple[Fraction, Fraction]:
+        """(α, δ) exactly: the region |arg λ| > απ/2 + δ this plant's ``alpha`` stands for."""
+        if self.sector is not None:
+            return self.sector
+        return self.qalpha, Fraction(0)
+
+    def as_doubles(self) -> IntervalPlant:
+        """The same plant with every number replaced by its nearest double, taken as exact."""
+        return IntervalPlant(self.alpha, self.A.as_doubles(), self.B.as_doubles(), self.C,
+                             self.name)
+
+    def with_stability_margin(self, delta) -> IntervalPlant:
+        """The same box with the region |arg λ| > απ/2 + δ (δ radians, exact as given): its
+        ``alpha`` is α' = α + 2δ/π (rounded; proofs allow for it) and ``sector`` is exact."""
+        from .exactnum import fraction
+        from .lmi.region import sector_alpha
+
+        q = fraction(delta)
+        if not q:
+            return self
+        a = sector_alpha(self.alpha, float(delta))
+        base, d0 = self.exact_sector()  # margins add up: απ/2 + δ0 + δ
+        return IntervalPlant(a, self.A, self.B, self.C, self.name, self.exact_C, None,
+                             (base, d0 + q))
+
+    def _replace_boxes(self, A: IntervalMatrix, B: IntervalMatrix) -> IntervalPlant:
+        return IntervalPlant(self.alpha, A, B, self.C, self.name, self.exact_C,
+                             self.exact_alpha, self.sector)
+
+    def scaled(self, rho) -> IntervalPlant:
+        """The box A0 ± ρΔA, B0 ± ρΔB about the exact midpoint, computed exactly."""
+        if rho == 1:
+            return self
+        return self._replace_boxes(self.A.scaled(rho), self.B.scaled(rho))
+
+    def sub_box(self, loA, hiA, loB, hiB) -> IntervalPlant:
+        """A sub-box given by doubles; faces at the bounds' doubles are the exact bounds."""
+        return self._replace_boxes(self.A.sub_box(loA, hiA), self.B.sub_box(loB, hiB))
+
+    def split(self, which: str, i: int, j: int, at) -> tuple[IntervalPlant, IntervalPlant]:
+        """The two halves of the box cut at entry (i, j) of ``which`` ("A" or "B"), exactly."""
+        box = self.A if which == "A" else self.B
+        low, high = split_box(box, i, j, at)
+        if which == "A":
+            return self._replace_boxes(low, self.B), self._replace_boxes(high, self.B)
+        return self._replace_boxes(self.A, low), self._replace_boxes(self.A, high)
+
+    def exact_member(self, A, B) -> tuple[np.ndarray, np.ndarray]:
+        """The rational member (A, B) of the exact box for doubles A, B: see
+        :meth:`IntervalMatrix.exact_member`."""
+        return self.A.exact_member(A), self.B.exact_member(B)
+
+    def vertex_balls(self, signs: np.ndarray):
+        """Balls (:class:`folmi.lmi.rigorous.Ball`) of the vertices for signs (K, k) in
+        {−1, 1}: they contain the exact vertices of the box as written."""
+        from .lmi.rigorous import Ball
+
+        signs = np.atleast_2d(np.asarray(signs, dtype=float))
+        kA = len(self.A.uncertain_indices)
+        Av, Bv = self.members_from_signs(signs)
+        return (Ball(Av, self.A.vertex_radii(signs[:, :kA])),
+                Ball(Bv, self.B.vertex_radii(signs[:, kA:])))
 
     @property
     def n(self) -> int:
@@ -362,6 +608,7 @@ class Controller(_ArrayValue):
     B_C: np.ndarray
     C_C: np.ndarray
     D_C: np.ndarray
+    exact: np.ndarray | None = None  # K = matrix() as written (Fractions), if not its doubles
 
     def __post_init__(self) -> None:
         D = _as_matrix(self.D_C, "D_C")
@@ -389,6 +636,31 @@ class Controller(_ArrayValue):
         for name, arr in (("A_C", A), ("B_C", B), ("C_C", C), ("D_C", D)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.exact is not None:
+            from .exactnum import fractions, is_float_exact
+
+            q = fractions(self.exact)
+            K = self.matrix()
+            if q.shape != K.shape:
+                raise ValueError(f"exact has shape {q.shape} but the controller matrix K has "
+                                 f"shape {K.shape}")
+            object.__setattr__(self, "exact", None if is_float_exact(q, K) else q)
+
+    def as_doubles(self) -> Controller:
+        """The same controller with its nearest doubles, taken as exact."""
+        return Controller(self.A_C, self.B_C, self.C_C, self.D_C)
+
+    def exact_matrix(self) -> np.ndarray:
+        """K = [[D_C, C_C], [B_C, A_C]] as written (object array of Fraction)."""
+        from .exactnum import fractions
+
+        return self.exact if self.exact is not None else fractions(self.matrix())
+
+    def matrix_radius(self) -> np.ndarray:
+        """Upward-rounded distance of :meth:`matrix` from K as written."""
+        from .exactnum import radius
+
+        return radius(self.exact, self.matrix())
 
     @classmethod
     def static(cls, D_C) -> Controller:

@@ -211,6 +211,7 @@ def _defs() -> dict[str, dict]:
         "exact": {"enum": ["unstable", "boundary"],
                   "description": "what exact arithmetic proved"},
         "critical_eigenvalue": _nullable(_ref("complex")),
+        "decimal": _ref("exact_member"),
     }, description="a member of the box proved unstable (inside the box exactly)")
     d["verification"] = _obj({
         "verdict": {"enum": list(VERDICTS)},
@@ -271,12 +272,19 @@ def _defs() -> dict[str, dict]:
         "verification": _nullable(_ref("verification_checked"),
                                   "null when no controller was produced"),
     }, description="one design: DesignResult.to_dict()")
+    d["exact_member"] = _obj({"A": _ref("decimal_matrix"), "B": _ref("decimal_matrix")},
+                             description="the member proved unstable, exactly: decimal "
+                                         "strings (or p/q) inside the box as written")
+    d["decimal_matrix"] = {"type": "array", "items": {"type": "array", "items": {
+        "type": "string", "pattern": r"^-?[0-9]+(\.[0-9]+)?(/[0-9]+)?$"}},
+        "description": "a matrix of exact rationals as strings"}
     d["critical_member"] = _obj({
         "scale": _num("ρ of the member", minimum=0), "A": _ref("matrix"), "B": _ref("matrix"),
         "delta": {"type": "array", "items": _num(minimum=-1, maximum=1),
                   "description": "normalised position δ in [−1, 1]^k"},
         "eigenvalue": _ref("complex"),
-    }, {"exact": _str("\"unstable\" or \"boundary\": proved in exact arithmetic")},
+    }, {"exact": _str("\"unstable\" or \"boundary\": proved in exact arithmetic"),
+        "decimal": _ref("exact_member")},
         description="the destabilising member at the upper bound")
     d["margin"] = _obj({
         "lower": _num("largest certified box scale ρ", minimum=0),
@@ -293,6 +301,10 @@ def _defs() -> dict[str, dict]:
         "common_p": _num(minimum=0), "gap": _nullable(_num()), "partition_leaves": _int(),
         "lower_certificate": {"enum": ["vertex-lmi", "zero-exclusion", "partition-lmi", "none"],
                               "description": "what proves lower"},
+        "reason": {"enum": ["tolerance", "budget", "no upper bound", "certain", ""],
+                   "description": "what ended the search: the bracket met the tolerance, "
+                                  "the time budget ran out, no unstable member up to "
+                                  "ρ = 1000, or a certain plant"},
     }, description="the robust stability margin (RobustMargin.to_dict())")
     d["lyapunov"] = _obj({"real": _ref("matrix"),
                           "imag": _nullable(_ref("matrix"), "null for a real X")},

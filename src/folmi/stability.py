@@ -19,7 +19,6 @@ from .certificates import Certificate, norm_bound_certificate, vertex_certificat
 from .defaults import (
     BRANCH_BUDGET,
     CHUNK,
-    MAX_ENTRY,
     MAX_SAMPLES,
     MAX_VERTEX_LIMIT,
     SAMPLES,
@@ -132,24 +131,6 @@ LOCAL_STARTS = 3  # worst members that start a local search of the margin
 NEAR = 1e-6  # a float margin below this is re-checked exactly too (rounding can hide a sign)
 
 
-def check_magnitude(plant: IntervalPlant, controller: Controller) -> None:
-    """InputError if the loop's entries are too large to analyse in double precision."""
-    from .errors import InputError
-
-    big = max(float(np.abs(plant.A.lower).max(initial=0)), float(np.abs(plant.A.upper).max()))
-    bmax = max(float(np.abs(plant.B.lower).max(initial=0)),
-               float(np.abs(plant.B.upper).max(initial=0)))
-    K = controller.matrix()
-    kmax = float(np.abs(K).max(initial=0))
-    cmax = float(np.abs(plant.C).max(initial=0))
-    width = plant.n + plant.l + plant.m + controller.order
-    with np.errstate(over="ignore"):
-        est = big + width**2 * bmax * kmax * max(cmax, 1.0) + kmax
-    if not np.isfinite(est) or est > MAX_ENTRY:
-        raise InputError("plant/controller", "", "entries too large to analyse in double "
-                         f"precision (closed-loop entries up to about {est:.3g})")
-
-
 def _solvers(solver: str) -> list[str]:
     from .defaults import FALLBACK_SOLVERS
     from .lmi import installed_solvers
@@ -212,8 +193,8 @@ def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
             rig = rigorous_source_check(source, cert.P, plant.alpha) if cert.holds else None
         elif Acl_vertices is not None:
             cert = vertex_certificate(Acl_vertices, plant.alpha, name, progress=progress)
-            rig = rigorous_vertex_check(Av, Bv, plant.C, controller, cert.P, plant.alpha,
-                                        decay=decay) if cert.holds else None
+            rig = rigorous_vertex_check(plant, controller, cert.P, plant.alpha,
+                                        decay) if cert.holds else None
         else:
             A_cl0, M, R = closed_loop_factors(plant, controller)
             A_cl0 = A_cl0 + decay * np.eye(len(A_cl0))
@@ -238,13 +219,13 @@ def _confirm(plant, controller, members, decay: float = 0.0) -> tuple[object, ob
     Returns (first member proved unstable or on the boundary, first undecided member),
     each as (candidate, MemberStability) or None.
     """
-    from .exact import classify_member
+    from .exact import classify_plant_member
 
     bad = undecided = None
     for cand in members[:CONFIRM]:
-        st = classify_member(cand[2], cand[3], plant.C, controller, plant.alpha, decay)
+        st, Aq, Bq = classify_plant_member(plant, cand[2], cand[3], controller, decay)
         if st.unstable:
-            return (cand, st), undecided
+            return ((*cand, Aq, Bq), st), undecided
         if st.status == "marginal" and undecided is None:
             undecided = (cand, st)
     return bad, undecided
@@ -284,6 +265,7 @@ def verify(
     specified region.  ``slowest_mode`` (smallest |λ|) and ``decay_rate`` (the largest σ
     each checked member allows, minimised over them) are reported either way.
     """
+    from .exactnum import decimal_strings
     from .lmi import check_solver
 
     if not isinstance(plant, IntervalPlant):
@@ -300,14 +282,12 @@ def verify(
     if seed is not None:
         seed = validate.integer(seed, "seed", 0)
     solver = check_solver(solver)
-    check_magnitude(plant, controller)
-    from .lmi import decay_rates, sector_alpha
+    validate.loop_magnitude(plant, controller)
+    from .lmi import decay_rates
 
     delta = validate.real(stability_margin, "stability_margin", 0)
     decay = validate.real(decay, "decay", 0)
-    if delta:
-        plant = IntervalPlant(sector_alpha(plant.alpha, delta), plant.A, plant.B, plant.C,
-                              plant.name)
+    plant = plant.with_stability_margin(delta)  # exact (α, δ) kept for exact checks
     alpha, C = plant.alpha, plant.C
     shift = decay * np.eye(plant.n + controller.order)
     A0, B0 = plant.nominal()
@@ -396,13 +376,14 @@ def verify(
             bad, und2 = _confirm(plant, controller, rest, decay) if rest else (None, None)
             undecided = undecided or und2
     if bad is not None:
-        (m, kind, wA, wB), st = bad
+        (m, kind, wA, wB, qA, qB), st = bad
         worst_margin, worst_kind = m, kind
         Acl = closed_loop(wA, wB, C, controller)
         counterexample = {
             "member": kind,
             "A": wA.tolist(),
             "B": wB.tolist(),
+            "decimal": {"A": decimal_strings(qA), "B": decimal_strings(qB)},  # as proved
             "eigenvalues": [[float(e.real), float(e.imag)] for e in np.linalg.eigvals(Acl)],
             "margin": float(m),
             "exact": st.status,  # "unstable" | "boundary" (proved with exact arithmetic)

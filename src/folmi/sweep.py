@@ -33,7 +33,7 @@ import numpy as np
 
 from .defaults import SAMPLES, SEED, VERTEX_LIMIT
 from .io import InputError, load_controller, load_plant, to_jsonable, write_text_atomic
-from .models import Controller, IntervalMatrix, IntervalPlant
+from .models import Controller, IntervalPlant
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -232,14 +232,10 @@ def scaled_plant(plant: IntervalPlant, scale: float, alpha: float | None = None)
     """
     if not (math.isfinite(scale) and scale >= 0):
         raise ValueError(f"scale must be a finite number >= 0, got {scale}")
-    alpha = plant.alpha if alpha is None else float(alpha)
-    if scale == 1:
-        A, B = plant.A, plant.B
-    else:
-        A0, B0 = plant.nominal()
-        dA, dB = scale * plant.A.radius, scale * plant.B.radius
-        A, B = IntervalMatrix(A0 - dA, A0 + dA), IntervalMatrix(B0 - dB, B0 + dB)
-    return IntervalPlant(alpha, A, B, plant.C, plant.name)
+    box = plant.scaled(scale)  # exact, about the exact midpoint
+    if alpha is None or float(alpha) == plant.alpha:
+        return box
+    return IntervalPlant(float(alpha), box.A, box.B, box.C, box.name, box.exact_C)
 
 
 def _load_plants(plants: Any) -> list[tuple[IntervalPlant, str]]:

@@ -126,15 +126,8 @@ def closed_loop_factors(
     return A_cl0, u.M, u.R(controller.matrix())
 
 
-def scale_box(plant: IntervalPlant, rho: float) -> IntervalPlant:
-    """The box A0 ± ρΔA, B0 ± ρΔB about the midpoint (ρ = 0: nominal, ρ = 1: the plant).
-
-    Entries are computed from the exact bounds where ρ = 1, so the given box is returned
-    unchanged; certain entries stay certain.
-    """
-    if rho == 1:
-        return plant
-    A0, B0 = plant.nominal()
-    dA, dB = rho * plant.A.radius, rho * plant.B.radius
-    return IntervalPlant(plant.alpha, IntervalMatrix(A0 - dA, A0 + dA),
-                         IntervalMatrix(B0 - dB, B0 + dB), plant.C, plant.name)
+def scale_box(plant: IntervalPlant, rho) -> IntervalPlant:
+    """The box A0 ± ρΔA, B0 ± ρΔB about the midpoint (ρ = 0: nominal, ρ = 1: the plant),
+    computed exactly from the exact bounds (ρ as the double, or the
+    :class:`folmi.exactnum.Exact`, it is); certain entries stay certain."""
+    return plant.scaled(rho)

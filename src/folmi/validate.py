@@ -11,7 +11,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["matrix", "vector", "alpha", "real", "integer", "text"]
+__all__ = ["matrix", "vector", "alpha", "real", "integer", "text", "loop_magnitude"]
 
 
 def _show(value) -> str:
@@ -85,7 +85,9 @@ def real(value, name: str, low: float | None = None, high: float | None = None,
         raise ValueError(f"{name} must be {'>' if low_open else '>='} {low:g}, got {x:g}")
     if high is not None and (x >= high if high_open else x > high):
         raise ValueError(f"{name} must be {'<' if high_open else '<='} {high:g}, got {x:g}")
-    return x
+    from .exactnum import Exact
+
+    return value if isinstance(value, Exact) else x  # an Exact keeps its rational
 
 
 def alpha(value, name: str = "alpha") -> float:
@@ -115,3 +117,24 @@ def text(value, name: str) -> str:
     if not isinstance(value, str):
         raise TypeError(f"{name} must be a string, got {type(value).__name__}")
     return value
+
+
+def loop_magnitude(plant, controller) -> None:
+    """InputError if the closed loop's entries (every block of eq. 20: A + B D_C C, B C_C,
+    B_C C, A_C) could pass 1e150, where double precision cannot analyse them."""
+    from .defaults import MAX_ENTRY
+    from .errors import InputError
+
+    def top(*arrays) -> float:
+        return max((float(np.abs(a).max(initial=0.0)) for a in arrays), default=0.0)
+
+    a = top(plant.A.lower, plant.A.upper)
+    b = max(top(plant.B.lower, plant.B.upper), 1.0)
+    c = max(top(plant.C), 1.0)
+    k = top(controller.matrix())
+    width = plant.n + plant.l + plant.m + controller.order
+    with np.errstate(over="ignore", invalid="ignore"):
+        est = a + width**2 * b * k * c + k
+    if not np.isfinite(est) or est > MAX_ENTRY:
+        raise InputError("plant/controller", "", "entries too large to analyse in double "
+                         f"precision (closed-loop entries up to about {est:.3g})")

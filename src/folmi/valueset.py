@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lmi.rigorous import INFL, Ball, U, ball, bmatmul, gamma
+from .lmi.rigorous import ALPHA_REL, ETA, INFL, Ball, U, ball, bmatmul, gamma
 
 __all__ = ["ZeroExclusion", "zero_exclusion", "charpoly_ball"]
 
@@ -42,7 +42,7 @@ class ZeroExclusion:
 
     holds: bool
     intervals: int  # frequency intervals that cover [0, R]
-    omega_max: float  # R: no member has an eigenvalue of modulus >= R
+    omega_max: float  # R: no member has an eigenvalue of modulus >= R (inf: overflow)
     omega: float | None = None  # a frequency where the test failed
     scores: np.ndarray | None = None  # per uncertain entry: how much splitting it helps
     note: str = ""
@@ -82,13 +82,14 @@ def _basis(omega: np.ndarray, phi: float, N: int) -> Ball:
     k = np.arange(N + 1)[:, None]
     w = omega[None, :]
     pw = w ** k  # within γ_k relative (repeated products; numpy's pow is more accurate)
-    err_phi = 8 * U * max(1.0, abs(phi))
+    err_phi = 8 * U * max(1.0, abs(phi)) + ALPHA_REL * abs(phi)  # φ for α within ALPHA_REL
     ang = k * phi
     eps = k * err_phi + gamma(1) * np.abs(ang) + 4 * U  # |fl(cos kφ̂) − cos kφ|
     ones = np.ones((1, w.shape[1]))
     t = np.concatenate([np.cos(ang) * ones, np.sin(ang) * ones], axis=1)
     pw = np.concatenate([pw, pw], axis=1)
-    rad = (np.abs(pw) * eps + gamma(int(N) + 2) * np.abs(pw) * (np.abs(t) + eps)) * INFL
+    rad = (np.abs(pw) * eps + gamma(int(N) + 2) * np.abs(pw) * (np.abs(t) + eps)) * INFL \
+        + (N + 2) * ETA  # underflow of ω^k (k products) and of ω^k·cos kφ
     return Ball(pw * t, rad)
 
 
@@ -96,11 +97,32 @@ CHUNK = 2**14  # vertices whose closed loops are formed at once
 BLOCK = 2**19  # vertex values p(s, v) evaluated at once (vertices x frequencies)
 
 
-def _coefficients(plant, controller, decay: float) -> tuple[Ball, np.ndarray, float]:
-    """Coefficient balls (V, N + 1) at all 2^k vertices (formed in chunks, so memory stays
-    bounded), upper bounds K_k of max_v |c_k(v)|, and one of the largest ∞-norm of a vertex
-    closed loop."""
-    from .certificates import ball_closed_loops
+def loop_scale(plant, controller, decay=0.0) -> float:
+    """A power of two 2^e >= a bound of ‖A_cl + σI‖_∞ over the box, from entrywise bounds of
+    |A|, |B|, |C| and |K| (inf if it overflows).  Dividing the closed loops by it is exact
+    up to underflow and keeps every coefficient of the characteristic polynomial within
+    binomial size: no overflow for any scaling of the data."""
+    from .models import augmented
+
+    def absmax(X) -> np.ndarray:
+        rlo, rhi = X.bound_radii()
+        return np.maximum(np.abs(X.lower) + rlo, np.abs(X.upper) + rhi)
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        Ah, Bh, Ch = augmented(absmax(plant.A)[None], absmax(plant.B)[None],
+                               np.abs(plant.C) + plant.C_radius, controller.order)
+        K = np.abs(controller.matrix()) + controller.matrix_radius()
+        bound = (Ah[0] + Bh[0] @ K @ Ch).sum(axis=-1).max(initial=0.0) * 2 + float(decay) * 2
+    if not np.isfinite(bound):
+        return np.inf
+    return float(2.0 ** np.ceil(np.log2(bound))) if bound > 0 else 1.0
+
+
+def _coefficients(plant, controller, decay, scale: float) -> tuple[Ball, np.ndarray, float]:
+    """Coefficient balls (V, N + 1) at all 2^k vertices of (A_cl + σI) / scale (formed in
+    chunks, so memory stays bounded), upper bounds K_k of max_v |c_k(v)|, and one of the
+    largest ∞-norm of a scaled vertex closed loop."""
+    from .certificates import ball_closed_loops, plant_vertex_balls
 
     k = plant.uncertain_entries
     V = 2**k
@@ -108,9 +130,9 @@ def _coefficients(plant, controller, decay: float) -> tuple[Ball, np.ndarray, fl
     K, row = None, 0.0
     for start in range(0, V, CHUNK):
         idx = np.arange(start, min(V, start + CHUNK), dtype=np.int64)
-        signs = 2.0 * ((idx[:, None] >> np.arange(k)[None, :]) & 1) - 1.0  # bit j: δ_j
-        Av, Bv = plant.members_from_signs(signs)
-        Acl = ball_closed_loops(Av, Bv, plant.C, controller, decay)
+        Av, Bv, C = plant_vertex_balls(plant, idx)
+        Acl = ball_closed_loops(Av, Bv, C, controller, decay)
+        Acl = Ball(Acl.mid / scale, Acl.rad / scale * INFL + ETA)  # exact but for underflow
         c = charpoly_ball(Acl)
         if mid is None:
             mid, rad = np.empty((V, c.mid.shape[1])), np.empty((V, c.mid.shape[1]))
@@ -206,8 +228,13 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
     Memory is bounded: vertices are handled in chunks (2^20 vertices take about 100 MB).
     """
     alpha = plant.alpha if alpha is None else float(alpha)
-    coef, K, row = _coefficients(plant, controller, decay)  # |c_k(δ)| <= K_k on the box
+    scale = loop_scale(plant, controller, decay)  # eigenvalues / scale: the same sectors
+    if not np.isfinite(scale):
+        return ZeroExclusion(False, 0, np.inf, note="closed-loop entries overflow")
+    coef, K, row = _coefficients(plant, controller, decay, scale)  # |c_k(δ)| <= K_k
     V, N = coef.mid.shape[0], coef.mid.shape[1] - 1
+    if not (coef.finite and np.all(np.isfinite(K)) and np.isfinite(row)):  # fail closed
+        return ZeroExclusion(False, 0, np.inf, note="characteristic polynomial overflows")
     R = float(min(row, max(1.0, K[:N].sum()))) * (1 + 1e-9) + 1e-300
     phi = alpha * np.pi / 2
     kk = np.arange(N + 1)
@@ -239,20 +266,20 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
         best = np.where((np.argmax(margs, axis=0) == 1)[:, None],
                         np.column_stack(dirs[-1]), inherited)
         need = h * dbound(hi) + 1e-300
-        bad = marg <= need
+        bad = ~(marg > need)  # NaN or inf: not proved
         for g in np.flatnonzero(bad & (marg <= 0.5 * need)):  # try the best direction
             Pr, Pi = _column(coef, float(c[g]), phi)
             u = _hull_direction(Pr.mid[:, 0], Pi.mid[:, 0])
             if u is None:  # 0 in the hull of the vertex values at ω = c: no interval helps
-                return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]),
-                             done + int(np.count_nonzero(bad)), R)
+                return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]) * scale,
+                             done + int(np.count_nonzero(bad)), R * scale)
             u = u / (1 + 4 * U)  # |u| <= 1
             best[g] = u
             if _margins(Pr, Pi, u[:1], u[1:])[0] > need[g]:
                 bad[g] = False
         done += int(np.count_nonzero(~bad))
         if not bad.any():
-            return ZeroExclusion(True, done, R)
+            return ZeroExclusion(True, done, R * scale)
         idx = np.flatnonzero(bad)
         lo, hi, cb = lo[idx], hi[idx], c[idx]
         inherited = np.concatenate([best[idx], best[idx]])
@@ -260,12 +287,13 @@ def zero_exclusion(plant, controller, decay: float = 0.0, alpha: float | None = 
         if stuck.any() or done + 2 * len(lo) > max_intervals:
             g = int(idx[np.argmax(stuck)]) if stuck.any() else int(idx[np.argmin(marg[idx])])
             Pr, Pi = _column(coef, float(c[g]), phi)
-            return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]),
-                         done + len(lo), R)
+            return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]) * scale,
+                         done + len(lo), R * scale)
         lo, hi = np.concatenate([lo, cb]), np.concatenate([cb, hi])
     g = int(np.argmin(marg))
     Pr, Pi = _column(coef, float(c[g]), phi)
-    return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]), done + len(lo), R)
+    return _fail(plant, Pr.mid[:, 0] + 1j * Pi.mid[:, 0], float(c[g]) * scale, done + len(lo),
+                 R * scale)
 
 
 def _unit(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -91,9 +91,14 @@ def float_option(low: float | None = None, high: float | None = None, low_open: 
     """An argparse ``type=``: a finite real number in [low, high] (open ends on request)."""
 
     def parse(text: str) -> float:
+        from ..exactnum import Exact, NotFinite
+
         try:
-            x = float(text)
-        except ValueError:
+            x = Exact(text)  # the decimal as written, exactly
+        except NotFinite:
+            raise _type_error(ValueError(f"must be finite, got {printable(text[:40])}")) \
+                from None
+        except (ValueError, ArithmeticError):
             raise argparse.ArgumentTypeError(
                 f"expected a number, got {printable(text[:40])!r}") from None
         try:

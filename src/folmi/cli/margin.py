@@ -10,6 +10,7 @@ from .common import (
     add_verify_options,
     check_verify_options,
     describe_plant,
+    float_option,
     format_matrix,
     result_json,
     show,
@@ -27,9 +28,9 @@ def register(sub) -> None:
                    help=f"stop when upper/lower - 1 < TOL (default {MARGIN_TOLERANCE:g})")
     p.add_argument("--budget", type=float, default=MARGIN_BUDGET, metavar="SECONDS",
                    help=f"time for the search (default {MARGIN_BUDGET:g} s)")
-    p.add_argument("--stability-margin", type=float, default=0.0, metavar="DELTA",
+    p.add_argument("--stability-margin", type=float_option(), default=0.0, metavar="DELTA",
                    help="measure the margin of the region |arg λ| > απ/2 + δ")
-    p.add_argument("--decay", type=float, default=0.0, metavar="SIGMA",
+    p.add_argument("--decay", type=float_option(), default=0.0, metavar="SIGMA",
                    help="measure the margin of the region shifted left by σ")
     add_verify_options(p)
     p.set_defaults(func=run)

@@ -24,12 +24,15 @@ import numpy as np
 
 from .region import sector_angle, uses_lemma3
 
-__all__ = ["Ball", "ball", "bmatmul", "spd_proof", "rigorous_sector", "cos_sin_ball",
-           "SpdProof", "U"]
+__all__ = ["Ball", "ball", "as_ball", "scalar_ball", "bmatmul", "spd_proof",
+           "rigorous_sector", "cos_sin_ball", "hermitian_problem", "SpdProof", "U"]
 
 U = 2.0**-53  # unit roundoff (round to nearest)
 ETA = 2.0**-1074  # smallest positive subnormal
 INFL = 1.0 + 1e-12  # inflation of computed bounds (covers their own rounding)
+# Proofs hold for every order within ALPHA_REL·α of the double α they are given: this covers
+# the rounding of α as written (u) and of α' = α + 2δ/π for a stability margin δ (a few u).
+ALPHA_REL = 16 * U
 
 
 def gamma(k: int) -> float:
@@ -69,6 +72,55 @@ class Ball:
     def upper_abs(self) -> np.ndarray:
         return (np.abs(self.mid) + self.rad) * INFL
 
+    def __getitem__(self, key) -> Ball:
+        return Ball(self.mid[key], self.rad[key])
+
+    def scale_eye(self, shape: tuple) -> Ball:
+        """This scalar ball times the identity, broadcast to a stack of ``shape`` (exact)."""
+        eye = np.broadcast_to(np.eye(shape[-1]), shape)
+        return Ball(self.mid * eye, self.rad * eye)
+
+    @property
+    def finite(self) -> bool:
+        """True if every centre and radius is finite (an overflow proves nothing)."""
+        return bool(np.all(np.isfinite(self.mid)) and np.all(np.isfinite(self.rad)))
+
+
+def as_ball(x) -> Ball:
+    """A ball as it is; an array as an exact ball."""
+    return x if isinstance(x, Ball) else ball(x)
+
+
+def scalar_ball(x) -> Ball:
+    """A ball containing the exact value of the scalar x (an :class:`folmi.exactnum.Exact`
+    or a double, exact as it is)."""
+    from fractions import Fraction
+
+    from ..exactnum import fraction, up
+
+    q = fraction(x)
+    f = float(x)
+    d = abs(q - Fraction(f))
+    return Ball(np.float64(f), np.float64(up(d) if d else 0.0))
+
+
+def hermitian_problem(X, alpha: float) -> str:
+    """Why X cannot carry a Lemma 2 / Lemma 3 certificate ("" if it can): X must be finite,
+    square and exactly Hermitian for α < 1, exactly real symmetric for α >= 1."""
+    X = np.asarray(X)
+    if X.ndim != 2 or X.shape[0] != X.shape[1] or not X.size:
+        return f"is not a square matrix (shape {X.shape})"
+    if not np.all(np.isfinite(X)):
+        return "is not finite"
+    if uses_lemma3(alpha):
+        if np.iscomplexobj(X) and np.any(np.imag(X) != 0):
+            return "is complex (alpha >= 1 needs a real symmetric X)"
+        if np.any(np.real(X) != np.real(X).T):
+            return "is not exactly symmetric"
+    elif np.any(X != np.conj(X).T):
+        return "is not exactly Hermitian"
+    return ""
+
 
 def ball(x, rad=None) -> Ball:
     """An exact array (rad = 0) or a ball with the given radius."""
@@ -96,10 +148,16 @@ def cos_sin_ball(alpha: float) -> tuple[Ball, Ball]:
     """Balls containing cos θ and sin θ for the exact θ(α) of Lemma 2 or 3.
 
     θ̂ = fl((1 − α)π̂/2) or fl(π̂ − απ̂/2) is within 8u·max(1, θ̂) of θ (π̂ = fl(π) is
-    within 1.3e-16 of π); numpy's cos/sin are within 1 ulp; |cos'|, |sin'| <= 1.
+    within 1.3e-16 of π); numpy's cos/sin are within 1 ulp; |cos'|, |sin'| <= 1.  The balls
+    hold for every order within ALPHA_REL·α of α.  Lemma 3 at an exact order just below 1
+    proves a narrower region (sound); Lemma 2 within that distance of 1 would not, so its
+    balls are NaN there (nothing is proved).
     """
+    if not uses_lemma3(alpha) and alpha * (1 + ALPHA_REL) >= 1:  # Lemma 2 may not apply
+        nan = Ball(np.float64(np.nan), np.float64(np.nan))
+        return nan, nan
     th = sector_angle(alpha)
-    err = 8 * U * max(1.0, abs(th)) + 4 * U
+    err = 8 * U * max(1.0, abs(th)) + 4 * U + ALPHA_REL * alpha * np.pi / 2
     c, s = np.cos(th), np.sin(th)
     return Ball(np.float64(c), np.float64(err)), Ball(np.float64(s), np.float64(err))
 
@@ -155,8 +213,14 @@ def spd_proof(B: Ball) -> SpdProof:
     else:
         rad = np.asarray(B.rad)
     K, n, _ = mid.shape
-    mid = (mid + np.swapaxes(mid, -1, -2)) / 2  # exactly symmetric; the exact matrix is
+    # The exact matrix is symmetric (callers check it: hermitian_problem), so it lies in the
+    # transposed ball too and hence within max(rad, radᵀ) of (mid + midᵀ)/2, whose own
+    # rounding (u relative, and an underflow of the halving) is added.
+    asym = mid != np.swapaxes(mid, -1, -2)  # where the halving of the sum rounds
+    mid = (mid + np.swapaxes(mid, -1, -2)) / 2
     rad = np.maximum(rad, np.swapaxes(rad, -1, -2))
+    if np.any(asym):
+        rad = np.where(asym, (rad + U * np.abs(mid)) * INFL + ETA, rad)
     diag = np.diagonal(mid, axis1=-2, axis2=-1)
     ok = np.all(diag > 0, axis=-1) & np.all(np.isfinite(mid), axis=(-2, -1)) \
         & np.all(np.isfinite(rad), axis=(-2, -1))

@@ -54,7 +54,11 @@ class LyapunovBlock:
     def value(self) -> np.ndarray:
         """X at the solver's point: real (α >= 1) or complex Hermitian (α < 1)."""
         XR = np.asarray(self.XR.value, dtype=float)
-        return XR if self.XI is None else XR + 1j * np.asarray(self.XI.value, dtype=float)
+        XR = (XR + XR.T) / 2  # exactly symmetric (a solver's point is only nearly so)
+        if self.XI is None:
+            return XR
+        XI = np.asarray(self.XI.value, dtype=float)
+        return XR + 1j * ((XI - XI.T) / 2)  # exactly Hermitian
 
 
 def block_diag_expr(*blocks):

@@ -39,10 +39,7 @@ def design_alpha(alpha: float, stability_margin: float = 0.0) -> float:
 
 def shifted_plant(plant: IntervalPlant, stability_margin: float = 0.0) -> IntervalPlant:
     """The same box with α' = α + 2δ/π: robust stability of it is the margin-δ goal."""
-    if not stability_margin:
-        return plant
-    a = design_alpha(plant.alpha, stability_margin)
-    return IntervalPlant(a, plant.A, plant.B, plant.C, plant.name)
+    return plant.with_stability_margin(stability_margin)  # the exact (α, δ) kept
 
 
 def output_matrix_warnings(C: np.ndarray, exact: bool) -> list[str]:
