@@ -85,11 +85,10 @@ MODULES = [
     "src/folmi/certificates.py",
     "src/folmi/certfile.py",
 ]
-DEFAULT_TESTS = [
+DEFAULT_TESTS = [  # fast: a survivor reruns every selected test that calls its function
+    "tests/test_proof_units.py",
     "tests/test_rigorous.py",
     "tests/test_valueset.py",
-    "tests/test_soundness.py",
-    "tests/test_stability.py",
 ]
 IGNORE = shutil.ignore_patterns(
     ".git", ".venv", "venv", "mutants", "build", "dist", "__pycache__", "*.egg-info",
@@ -97,7 +96,7 @@ IGNORE = shutil.ignore_patterns(
 )
 # top-level entries mutmut copies to mutants/ by itself (or that must not be copied)
 NOT_ALSO_COPY = {"src", "tests", "pyproject.toml", "setup.cfg", "mutants", "tools"}
-STATUS_COLUMNS = ["killed", "survived", "timeout", "no tests"]
+STATUS_COLUMNS = ["killed", "survived", "timeout", "no tests", "not checked"]
 EXPLANATIONS = "## Explanations"
 SINGLE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -282,13 +281,14 @@ def report(args, modules, tests, missing, deselected, statuses, diffs, timings, 
         "Kill rate = killed / (mutants − skipped). A timeout (the tests ran far longer than on "
         "the original) is counted apart; it usually means the mutant was noticed (an endless "
         "loop), but it is not in the kill rate. *No tests*: no selected test calls the "
-        "function. *Other*: suspicious, segfault, not checked, caught by type check.",
+        "function. *Not checked*: the run was stopped before mutmut got to it. *Other*: "
+        "suspicious, segfault, caught by type check.",
         "",
         "## Summary",
         "",
-        "| module | mutants | killed | survived | timeout | no tests | skipped | other "
-        "| kill rate |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| module | mutants | killed | survived | timeout | no tests | not checked | skipped "
+        "| other | kill rate |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     by_module: dict[str, dict[str, str]] = {m: {} for m in modules}
     for key, status in statuses.items():
@@ -362,7 +362,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", type=Path, metavar="DIR",
                     help="go on with a run kept by --keep (DIR as printed): skips the copy, "
                          "the baseline and the configuration; mutmut keeps its results")
+    ap.add_argument("--report-only", action="store_true",
+                    help="with --resume: do not run mutmut, only write the report from what "
+                         "the kept run has (unchecked mutants count as 'not checked')")
     args = ap.parse_args(argv)
+    if args.report_only and not args.resume:
+        raise SystemExit("--report-only needs --resume DIR")
     if mutmut_version() == "(not installed)":
         raise SystemExit("mutmut is not installed: pip install 'mutmut>=3.2'")
 
@@ -417,22 +422,24 @@ def main(argv: list[str] | None = None) -> int:
                 (work / "mutants" / "src").mkdir(parents=True)
             menv = dict(env, PYTHONPATH=str(work / "mutants" / "src"))
             exe = shutil.which("mutmut", path=str(Path(sys.executable).parent)) or "mutmut"
+        if not args.report_only:
             print(f"mutmut run --max-children {args.max_children} ...", flush=True)
             t0 = time.monotonic()
-            proc = subprocess.Popen([exe, "run", "--max-children", str(args.max_children)],
-                                    cwd=work, env=menv, stdout=log, stderr=subprocess.STDOUT)
-            while True:
-                try:
-                    proc.wait(timeout=60)
-                    break
-                except subprocess.TimeoutExpired:
-                    done, total = meta_progress(work, modules)
-                    print(f"  {time.monotonic() - t0:6.0f} s: {done}/{total} mutants checked",
-                          flush=True)
+            with open(log_path, "a") as log:
+                proc = subprocess.Popen([exe, "run", "--max-children", str(args.max_children)],
+                                        cwd=work, env=menv, stdout=log, stderr=subprocess.STDOUT)
+                while True:
+                    try:
+                        proc.wait(timeout=60)
+                        break
+                    except subprocess.TimeoutExpired:
+                        done, total = meta_progress(work, modules)
+                        print(f"  {time.monotonic() - t0:6.0f} s: {done}/{total} mutants "
+                              "checked", flush=True)
             timings["mutmut run"] = time.monotonic() - t0
-        if proc.returncode != 0:
-            tail = log_path.read_text(errors="replace")[-3000:]
-            raise SystemExit(f"mutmut run failed (exit {proc.returncode}); end of log:\n{tail}")
+            if proc.returncode != 0:
+                tail = log_path.read_text(errors="replace")[-3000:]
+                raise SystemExit(f"mutmut run failed (exit {proc.returncode}); end of log:\n{tail}")
 
         res = mutmut(work, menv, "results", "--all", "true", capture_output=True, text=True)
         if res.returncode != 0:

@@ -438,7 +438,7 @@ def exact_box_factors(plant, controller):
     M = np.array(cols_M).T.reshape(N, -1)
     R0 = np.array(rows_R0).reshape(-1, N)
     Rb = np.array(rows_Rb).reshape(-1, l + nc)
-    _, _, C = plant_vertex_balls(plant, np.zeros(1, dtype=np.int64))
+    C = Ball(np.asarray(plant.C, dtype=float), plant.C_radius)
     A_cl0 = ball_closed_loops(Ball(A0[None], rA[None]), Ball(B0[None], rB[None]), C,
                               controller)[0]
     _, _, Ch = augmented(A0[None], B0[None], C.mid, nc)

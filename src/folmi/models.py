@@ -72,7 +72,7 @@ class IntervalMatrix(_ArrayValue):
             qlo, qhi = (np.asarray(q, dtype=object) for q in self.exact)
             if qlo.shape != qhi.shape:
                 raise ValueError(f"lower has shape {qlo.shape} but upper has shape {qhi.shape}")
-            from .exactnum import fractions, nearest
+            from .exactnum import fractions, is_float_exact, nearest
 
             qlo, qhi = fractions(qlo), fractions(qhi)
             bad = np.argwhere(qlo > qhi) if qlo.size else np.zeros((0, 2))
@@ -87,8 +87,7 @@ class IntervalMatrix(_ArrayValue):
             except OverflowError:
                 raise ValueError("a bound overflows double precision") from None
             lo, hi = validate.matrix(lo, "lower") + 0.0, validate.matrix(hi, "upper") + 0.0
-            exact = None if _exact_as_floats(qlo, lo) and _exact_as_floats(qhi, hi) \
-                else (qlo, qhi)
+            exact = None if is_float_exact(qlo, lo) and is_float_exact(qhi, hi) else (qlo, qhi)
             object.__setattr__(self, "exact", exact)
         else:
             lo = _as_matrix(self.lower, "lower") + 0.0  # + 0.0 turns -0.0 into 0.0
@@ -274,12 +273,6 @@ def split_box(box: IntervalMatrix, i: int, j: int, at) -> tuple[IntervalMatrix, 
     hi1[i, j] = q
     lo2[i, j] = q
     return IntervalMatrix.from_exact(lo, hi1), IntervalMatrix.from_exact(lo2, hi)
-
-
-def _exact_as_floats(q: np.ndarray, f: np.ndarray) -> bool:
-    from .exactnum import is_float_exact
-
-    return is_float_exact(q, f)
 
 
 def sign_patterns(k: int) -> np.ndarray:

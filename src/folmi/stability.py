@@ -210,6 +210,9 @@ def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
         if cert.holds:
             return cert
         last = cert
+        if rig is None and cert.status == "optimal":
+            break  # solved to optimality without a strictly feasible point: none exists,
+            # and another solver would only spend time (SCS took 6 s on Example 1 at 1.1)
     return last
 
 

@@ -1,0 +1,253 @@
+"""Unit tests of the proof code, each against exact arithmetic (Fractions, flint's arb):
+every ball encloses the exact value, every guard refuses what it must.  Small and fast, so
+that mutation testing (tools/mutation.py) can run them for every mutant."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import flint
+import numpy as np
+import pytest
+
+from folmi import Controller, IntervalMatrix, IntervalPlant
+from folmi.exactnum import (
+    Exact,
+    NotFinite,
+    clamp,
+    decimal_string,
+    down,
+    fraction,
+    radius,
+    up,
+)
+from folmi.lmi.rigorous import (
+    ALPHA_REL,
+    Ball,
+    U,
+    as_ball,
+    ball,
+    bmatmul,
+    cos_sin_ball,
+    hermitian_problem,
+    scalar_ball,
+)
+
+RNG = np.random.default_rng(11)
+
+
+def _q(x: float) -> Fraction:
+    return Fraction(float(x))
+
+
+def _inside(exact: Fraction, b_mid: float, b_rad: float) -> bool:
+    return abs(exact - _q(b_mid)) <= _q(b_rad)
+
+
+# --------------------------------------------------------------------- exact numbers
+def test_exact_numbers_round_and_parse_exactly():
+    tenth = Fraction(1, 10)
+    assert fraction("0.1") == tenth and fraction(0.1) == Fraction(0.1) != tenth
+    assert fraction("9007199254740993") == 2**53 + 1 and fraction("3/7") == Fraction(3, 7)
+    assert _q(down(tenth)) < tenth < _q(up(tenth)) and up(tenth) == 0.1 > down(tenth)
+    assert down(Fraction(1, 2)) == up(Fraction(1, 2)) == 0.5
+    x = Exact("0.1")
+    assert float(x) == 0.1 and x.q == tenth and fraction(x) == tenth
+    for bad in ("nan", "inf", "1e999"):
+        with pytest.raises(NotFinite):
+            Exact(bad)
+    with pytest.raises(TypeError):
+        fraction(True)
+
+
+def test_radius_bounds_the_distance_from_the_rational():
+    q = np.array([[Fraction(1, 10), Fraction(1, 3)], [Fraction(2), Fraction(-7, 11)]],
+                 dtype=object)
+    f = np.vectorize(float)(q)
+    r = radius(q, f)
+    for idx in np.ndindex(q.shape):
+        d = abs(q[idx] - _q(f[idx]))
+        assert d <= _q(r[idx]) and (r[idx] == 0) == (d == 0)
+        assert r[idx] <= 2 * U * abs(f[idx])  # and tight
+    assert not radius(None, f).any()
+
+
+def test_clamp_and_decimal_strings():
+    lo = np.array([[Fraction(1, 10)]], dtype=object)
+    hi = np.array([[Fraction(3, 10)]], dtype=object)
+    lo_f, hi_f = np.array([[0.1]]), np.array([[0.3]])
+    assert clamp(np.array([[0.1]]), lo, hi, lo_f, hi_f)[0, 0] == Fraction(1, 10)
+    assert clamp(np.array([[0.3]]), lo, hi, lo_f, hi_f)[0, 0] == Fraction(3, 10)
+    assert clamp(np.array([[0.05]]), lo, hi, lo_f, hi_f)[0, 0] == Fraction(1, 10)
+    assert clamp(np.array([[0.2]]), lo, hi, lo_f, hi_f)[0, 0] == Fraction(0.2)
+    assert decimal_string(Fraction(-1, 8)) == "-0.125"
+    assert decimal_string(Fraction(3)) == "3" and decimal_string(Fraction(1, 3)) == "1/3"
+    for v in (0.1, -2.5e-7, 1e22, 5e-324):
+        assert Fraction(decimal_string(Fraction(v))) == Fraction(v)
+
+
+# --------------------------------------------------------------------- balls
+def test_scalar_ball_contains_the_rational():
+    for text in ("0.1", "1e-30", "123.456", "-7.77", "0.5"):
+        b = scalar_ball(Exact(text))
+        assert _inside(Fraction(text), b.mid, b.rad)
+        assert (b.rad == 0) == (Fraction(float(text)) == Fraction(text))
+    b = scalar_ball(0.1)  # a double is exact as it is
+    assert b.rad == 0 and b.mid == 0.1
+
+
+def test_ball_arithmetic_encloses_exact_results():
+    a = RNG.normal(size=(6, 4, 4)) * 10.0 ** RNG.integers(-5, 5, size=(6, 1, 1))
+    b = RNG.normal(size=(6, 4, 4))
+    ra = np.abs(a) * 1e-14
+    A, B = Ball(a, ra), ball(b)
+    S, P, D = A + B, bmatmul(A, B), A - B
+    T = A.T
+    for v in range(len(a)):
+        for i in range(4):
+            for j in range(4):
+                # the exact members at the corners of A's ball (worst case for the radius)
+                for sgn in (-1, 1):
+                    x = _q(a[v, i, j]) + sgn * _q(ra[v, i, j])
+                    assert _inside(x + _q(b[v, i, j]), S.mid[v, i, j], S.rad[v, i, j])
+                    assert _inside(x - _q(b[v, i, j]), D.mid[v, i, j], D.rad[v, i, j])
+                exact = sum(_q(a[v, i, k]) * _q(b[v, k, j]) for k in range(4))
+                assert _inside(exact, P.mid[v, i, j], P.rad[v, i, j])
+                assert T.mid[v, i, j] == a[v, j, i] and T.rad[v, i, j] == ra[v, j, i]
+    s = scalar_ball(Exact("0.1"))
+    Sc = A.scale(s)
+    for idx in np.ndindex(a.shape):
+        for sgn in (-1, 1):
+            x = _q(a[idx]) + sgn * _q(ra[idx])
+            assert _inside(x * Fraction(1, 10), Sc.mid[idx], Sc.rad[idx])
+    assert as_ball(A) is A and not as_ball(b).rad.any()
+    assert A[0].mid.shape == (4, 4) and (-A).rad is A.rad
+    assert not Ball(np.array([np.inf]), np.zeros(1)).finite and A.finite
+
+
+def test_scale_eye_is_the_scalar_times_identity():
+    s = scalar_ball(Exact("0.3"))
+    E = s.scale_eye((2, 3, 3))
+    assert np.array_equal(E.mid, np.broadcast_to(0.3 * np.eye(3), (2, 3, 3)))
+    assert np.array_equal(E.rad, np.broadcast_to(s.rad * np.eye(3), (2, 3, 3)))
+    assert s.rad > 0
+
+
+@pytest.mark.parametrize("alpha", [0.3, 0.75, 1.0, 1.2, 1.6])
+def test_cos_sin_balls_contain_the_exact_angle_for_every_order_nearby(alpha):
+    c, s = cos_sin_ball(alpha)
+    flint.ctx.prec = 200
+    try:
+        for a in (alpha, alpha * (1 - ALPHA_REL), alpha * (1 + ALPHA_REL)):
+            aq = flint.arb(flint.fmpq(*Fraction(a).as_integer_ratio()))
+            pi = flint.arb.pi()
+            th = (1 - aq) * pi / 2 if alpha < 1 else pi - aq * pi / 2
+            for val, b in ((th.cos(), c), (th.sin(), s)):
+                lo = flint.arb(flint.fmpq(*_q(b.mid - b.rad).as_integer_ratio()))
+                hi = flint.arb(flint.fmpq(*_q(b.mid + b.rad).as_integer_ratio()))
+                assert lo <= val <= hi
+    finally:
+        flint.ctx.prec = 53
+    assert c.rad < 1e-13
+
+
+def test_lemma_2_just_below_one_proves_nothing():
+    c, s = cos_sin_ball(1 - 4 * U)
+    assert np.isnan(c.mid) and np.isnan(s.rad)
+    assert np.isfinite(cos_sin_ball(0.999)[0].mid)
+
+
+def test_hermitian_problem_names_every_defect():
+    S = np.array([[2.0, 1.0], [1.0, 3.0]])
+    H = S + 1j * np.array([[0.0, 0.5], [-0.5, 0.0]])
+    assert hermitian_problem(S, 1.2) == "" and hermitian_problem(S, 0.5) == ""
+    assert hermitian_problem(H, 0.5) == ""
+    assert hermitian_problem(S + 0j, 1.2) == ""  # complex type, zero imaginary part
+    assert "symmetric" in hermitian_problem(S + np.array([[0, 1e-15], [0, 0]]), 1.2)
+    assert "Hermitian" in hermitian_problem(S + np.array([[0, 1e-15], [0, 0]]), 0.5)
+    assert "Hermitian" in hermitian_problem(S + 1j * np.array([[0, 0.5], [0.5, 0]]), 0.5)
+    assert "complex" in hermitian_problem(H, 1.0)
+    assert "complex" in hermitian_problem(H, 1.5)
+    assert "finite" in hermitian_problem(np.array([[np.nan]]), 1.0)
+    for bad in (np.zeros((2, 3)), np.zeros((0, 0)), np.zeros(3), np.zeros((2, 2, 2))):
+        assert "square" in hermitian_problem(bad, 1.0)
+
+
+# --------------------------------------------------------------------- models as written
+def test_vertex_balls_contain_the_exact_vertices():
+    A = IntervalMatrix.from_exact([["0.1", "-0.3"], ["1/3", "2"]],
+                                  [["0.7", "-0.3"], ["0.4", "2"]])
+    B = IntervalMatrix.from_exact([["0.2"], ["5e-324"]], [["0.2"], ["1e-323"]])
+    p = IntervalPlant(0.8, A, B, [[1.0, 0.0]])
+    assert p.uncertain_entries == 3 and A.uncertain_mask.tolist() == [[True, False],
+                                                                      [True, False]]
+    from folmi.models import sign_patterns
+
+    signs = sign_patterns(p.uncertain_entries)
+    Ab, Bb = p.vertex_balls(signs)
+    kA = 2
+    for v, sg in enumerate(signs):
+        for X, box, sub in ((Ab, A, sg[:kA]), (Bb, B, sg[kA:])):
+            unc = box.uncertain_indices.tolist()
+            for i in range(box.shape[0]):
+                for j in range(box.shape[1]):
+                    if [i, j] in unc:
+                        t = sub[unc.index([i, j])]
+                        exact = box.qupper[i, j] if t > 0 else box.qlower[i, j]
+                    else:
+                        exact = box.qlower[i, j]
+                    assert _inside(exact, X.mid[v, i, j], X.rad[v, i, j])
+
+
+def test_scaled_and_split_boxes_are_exact():
+    A = IntervalMatrix.from_exact([["0.1"]], [["0.3"]])
+    half = A.scaled(0.5)
+    assert half.qlower[0, 0] == Fraction(3, 20) and half.qupper[0, 0] == Fraction(1, 4)
+    assert A.scaled(0).is_certain and A.scaled(0).qlower[0, 0] == Fraction(1, 5)
+    from folmi.models import split_box
+
+    lo, hi = split_box(A, 0, 0, 0.2)
+    assert lo.qupper[0, 0] == hi.qlower[0, 0] == Fraction(0.2)
+    assert lo.qlower[0, 0] == Fraction(1, 10) and hi.qupper[0, 0] == Fraction(3, 10)
+    with pytest.raises(ValueError):
+        split_box(A, 0, 0, 0.3000001)
+    sub = A.sub_box(np.array([[0.1]]), np.array([[0.2]]))
+    assert sub.qlower[0, 0] == Fraction(1, 10) and sub.qupper[0, 0] == Fraction(0.2)
+    assert A.exact_member(np.array([[0.1]]))[0, 0] == Fraction(1, 10)  # the bound itself
+    assert A.contains_exactly([["0.3"]]) and not A.contains_exactly([["0.31"]])
+    C = IntervalMatrix.from_exact([["0.3"]], [["0.5"]])
+    assert C.contains_exactly([["0.3"]]) and not C.contains_exactly([[0.3]])  # 0.3 < 3/10
+
+
+def test_exact_box_factors_contain_the_box_as_written():
+    """The norm-bound factors A_cl0 + M diag(δ) R, |δ| <= 1: each uncertain entry's s² (the
+    column of M times its row of R) reaches the exact bounds from the rounded midpoint, and
+    A_cl0 contains the exact closed loop at that midpoint (C and K as written)."""
+    from folmi.certificates import exact_box_factors
+    from folmi.exact import exact_closed_loop
+
+    A = IntervalMatrix.from_exact([["-1.1", "0.1"], ["0.3", "-2"]],
+                                  [["-0.9", "0.1"], ["0.7", "-2"]])
+    B = IntervalMatrix.from_exact([["1"], ["0"]], [["1.2"], ["5e-324"]])
+    p = IntervalPlant(1.0, A, B, [[0.1, 1.0]], exact_C=[["0.1", "1"]])
+    k = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[-0.7]],
+                   exact=[["-0.7"]])
+    A0, M, R = exact_box_factors(p, k)
+    cols = [("A", i, j) for i, j in A.uncertain_indices] + \
+        [("B", i, j) for i, j in B.uncertain_indices]
+    assert M.shape[1] == len(cols) == 4
+    for c, (which, i, j) in enumerate(cols):
+        box = A if which == "A" else B
+        mid = _q((box.lower[i, j] + box.upper[i, j]) / 2)
+        need = max(box.qupper[i, j] - mid, mid - box.qlower[i, j])
+        s = _q(M[i, c])
+        assert s * s >= need > 0
+    Am = np.where(A.uncertain_mask, (A.lower + A.upper) / 2, 0).astype(object)
+    Am = np.where(A.uncertain_mask, np.vectorize(_q)(Am), A.qlower)
+    Bm = np.where(B.uncertain_mask, np.vectorize(_q)((B.lower + B.upper) / 2), B.qlower)
+    exact = exact_closed_loop(Am, Bm, p.qC, k)
+    for i in range(2):
+        for j in range(2):
+            e = Fraction(int(exact[i, j].p), int(exact[i, j].q))
+            assert _inside(e, A0.mid[i, j], A0.rad[i, j]), (i, j)
+    assert A0.rad.max() > 0  # C and K as written are not doubles
