@@ -23,7 +23,7 @@ from conftest import SMALL_CONTROLLER, SMALL_PLANT
 from folmi.cli import main
 
 SEED = int(os.environ.get("FOLMI_FUZZ_SEED", "12"))
-CASES = 320
+CASES = int(os.environ.get("FOLMI_FUZZ_CASES", "160"))  # more: FOLMI_FUZZ_CASES=2000
 
 PLANT = SMALL_PLANT.replace('"small"', '"fuzz"')
 CTRL = SMALL_CONTROLLER

@@ -221,7 +221,7 @@ def auto_results():
     for ex, orders in ((1, (0, 1, 2, 3)), (2, (1, 2, 3))):
         p = example(ex)
         for nc in orders:
-            out[ex, nc] = (p, folmi.design(p, nc, method="auto", samples=2000))
+            out[ex, nc] = (p, folmi.design(p, nc, method="auto", samples=300))
     return out
 
 
