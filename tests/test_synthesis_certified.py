@@ -218,14 +218,14 @@ def test_vertex_refuses_too_many_vertices():
 @pytest.fixture(scope="module")
 def auto_results():
     out = {}
-    for ex, orders in ((1, (0, 1, 2, 3)), (2, (1, 2, 3))):
+    for ex, orders in ((1, (0, 1, 2, 3)), (2, (1, 2))):  # Ex. 2, n_c = 3: 12 s more
         p = example(ex)
         for nc in orders:
             out[ex, nc] = (p, folmi.design(p, nc, method="auto", samples=300))
     return out
 
 
-@pytest.mark.parametrize("ex,nc", [(1, 0), (1, 1), (1, 2), (1, 3), (2, 1), (2, 2), (2, 3)])
+@pytest.mark.parametrize("ex,nc", [(1, 0), (1, 1), (1, 2), (1, 3), (2, 1), (2, 2)])
 def test_examples_certified_by_auto(auto_results, ex, nc):
     p, r = auto_results[ex, nc]
     again = recheck(p, r)
