@@ -218,7 +218,7 @@ def test_vertex_refuses_too_many_vertices():
 @pytest.fixture(scope="module")
 def auto_results():
     out = {}
-    for ex, orders in ((1, (0, 1, 2, 3)), (2, (1, 2))):  # Ex. 2, n_c = 3: 12 s more
+    for ex, orders in ((1, (0, 1, 2, 3)), (2, (1, 2))):  # n_c = 3 on Ex. 1 (Ex. 2: 12 s)
         p = example(ex)
         for nc in orders:
             out[ex, nc] = (p, folmi.design(p, nc, method="auto", samples=300))
