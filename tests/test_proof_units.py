@@ -251,3 +251,72 @@ def test_exact_box_factors_contain_the_box_as_written():
             e = Fraction(int(exact[i, j].p), int(exact[i, j].q))
             assert _inside(e, A0.mid[i, j], A0.rad[i, j]), (i, j)
     assert A0.rad.max() > 0  # C and K as written are not doubles
+
+
+def _frac_matrix(M: np.ndarray) -> np.ndarray:
+    return np.vectorize(_q, otypes=[object])(M)
+
+
+def _exact_sym_blocks(W: np.ndarray, c: Fraction, s: Fraction) -> np.ndarray:
+    """Sym(Θ ⊗ W) = [[s (W + Wᵀ), −c (W − Wᵀ)], [c (W − Wᵀ), s (W + Wᵀ)]] in rationals."""
+    Wq = _frac_matrix(W)
+    S, D = Wq + Wq.T, Wq - Wq.T
+    return np.block([[s * S, -c * D], [c * D, s * S]])
+
+
+@pytest.mark.parametrize("alpha", [0.6, 1.0, 1.3])
+def test_sector_and_q_balls_enclose_the_exact_matrices(alpha):
+    """rigorous_sector (eq. 13 / 16) and q_ball against exact arithmetic, with cos θ and
+    sin θ taken at the centres of their balls (whose radii are then added by hand)."""
+    from folmi.lmi.rigorous import q_ball, rigorous_sector
+
+    W = RNG.normal(size=(3, 3))
+    L = rigorous_sector(ball(W[None]), alpha)[0]
+    c, s = cos_sin_ball(alpha)
+    if alpha >= 1:
+        exact = _exact_sym_blocks(W, _q(c.mid), _q(s.mid))
+        slack = 2 * np.abs(W).max() * (c.rad + s.rad) * 2
+    else:
+        Wq = _frac_matrix(W)
+        exact, slack = Wq + Wq.T, 0.0
+    assert L.mid.shape == exact.shape
+    for idx in np.ndindex(exact.shape):
+        assert abs(exact[idx] - _q(L.mid[idx])) <= _q(L.rad[idx]) + _q(slack), idx
+        assert L.rad[idx] < 1e-12 * max(1.0, abs(L.mid[idx])) + slack  # tight
+    X = RNG.normal(size=(3, 3))
+    X = X @ X.T + np.eye(3)
+    if alpha < 1:
+        Y = RNG.normal(size=(3, 3))
+        Xc = X + 1j * (Y - Y.T)
+        Q = q_ball(Xc, alpha)
+        for idx in np.ndindex(X.shape):  # Q = 2 (cos θ X_R − sin θ X_I)
+            e = 2 * (_q(c.mid) * _q(Xc.real[idx]) - _q(s.mid) * _q(Xc.imag[idx]))
+            tol = 2 * (_q(c.rad) * abs(_q(Xc.real[idx])) + _q(s.rad) * abs(_q(Xc.imag[idx])))
+            assert abs(e - _q(Q.mid[idx])) <= _q(Q.rad[idx]) + tol, idx
+        assert np.allclose(Q.mid, 2 * (c.mid * Xc.real - s.mid * Xc.imag), rtol=1e-15)
+    else:
+        Q = q_ball(X, alpha)
+        assert np.array_equal(Q.mid, X) and not Q.rad.any()
+
+
+def test_spd_proof_covers_every_member_of_the_ball():
+    """A positive definite centre S (smallest eigenvalue μ) with a radius r on the diagonal:
+    the member S − rI is indefinite for r = 1.5 μ, so nothing may be proved, whether the
+    centre is given exactly symmetric or with a small antisymmetric part covered by the
+    radius; for r = μ / 100 (and a well-conditioned S) the ball is proved."""
+    from folmi.lmi.rigorous import spd_proof
+
+    for trial in range(40):
+        n = 2 + trial % 4
+        Q, _ = np.linalg.qr(RNG.standard_normal((n, n)))
+        lam = np.concatenate([[0.05], RNG.uniform(1, 2, n - 1)])
+        S = (Q * lam) @ Q.T
+        S = (S + S.T) / 2
+        mu = float(np.linalg.eigvalsh(S).min())
+        K = np.triu(RNG.normal(size=(n, n)) * 1e-9, 1)
+        K = K - K.T  # antisymmetric: S + K is not symmetric, S is a member if rad >= |K|
+        for mid in (S, S + K):
+            big = np.eye(n) * 1.5 * mu + np.abs(K)
+            small = np.eye(n) * mu / 100 + np.abs(K)
+            assert not spd_proof(Ball(mid, big)).ok[0], trial
+            assert spd_proof(Ball(mid, small)).ok[0], trial
