@@ -84,7 +84,7 @@ def main() -> None:
         m0 = robust_margin(p, r0.controller, budget=args.budget).lower if r0.controller else 0
         mm = robust_margin(p, rm.controller, budget=args.budget).lower if rm.controller else 0
         s0 = certified_decay(p, r0.controller) if r0.controller else 0.0
-        sd = rd.details.get("objective", {}).get("value", 0.0) if rd.controller else 0.0
+        sd = rd.details.get("objective_result", {}).get("value", 0.0) if rd.controller else 0.0
         ratio = mm / m0 if m0 else float("inf")
         if r0.verdict == "certified" and m0 > 0:
             ratios.append(ratio)

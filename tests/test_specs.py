@@ -85,7 +85,7 @@ def test_objective_decay_reaches_the_analytic_optimum():
     r = folmi.design(scalar(), 0, method="vertex", objective="decay", gain_bound=10.0,
                      samples=200, objective_budget=60)
     assert r.verdict == "certified" and r.spec_met
-    assert 2.85 <= r.details["objective"]["value"] <= 3.0 + 1e-9
+    assert 2.85 <= r.details["objective_result"]["value"] <= 3.0 + 1e-9
 
 
 def test_objective_gain_reaches_the_analytic_optimum():

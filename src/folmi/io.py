@@ -342,6 +342,7 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
     _unknown(data, PLANT_KEYS, src)
     for key in ("alpha", "A", "B", "C"):
         if key not in data:
+            _misplaced(data, key, src)
             raise InputError(src, key, "missing key")
     raw_alpha = data["alpha"]
     try:
@@ -361,6 +362,16 @@ def plant_from_dict(data: dict, src: str = "<plant>") -> IntervalPlant:
         key = str(exc).split(" ", 1)[0]
         key = key if key in PLANT_KEYS else ""
         raise InputError(src, key, str(exc).removeprefix(key).strip()) from None
+
+
+def _misplaced(data: dict, key: str, src: str) -> None:
+    """InputError if the missing top-level ``key`` sits inside a table: in TOML every key
+    after a ``[A]`` header belongs to that table, a common slip when C or B follows it."""
+    for table, value in data.items():
+        if isinstance(value, dict) and key in value:
+            raise InputError(src, f"{table}.{key}", f"unknown key (in TOML, keys after the "
+                             f"[{table}] header belong to that table: write {key} = ... "
+                             "before the first [table], or as its own [" + key + "] table)")
 
 
 def load_plant(path: str | os.PathLike) -> IntervalPlant:

@@ -260,7 +260,12 @@ def _defs() -> dict[str, dict]:
         "seconds": _SECONDS,
     }, {
         "solver_status": _str(), "min_eig_P": _nullable(_num()), "margin": _num(),
-        "normalisation": _str(), "objective": _str(), "seconds_compile": _SECONDS,
+        "normalisation": _str(), "objective": _str("the LMI's objective"),
+        "objective_result": _obj({"name": {"enum": ["decay", "margin", "gain"]},
+                                  "value": _num()},
+                                 description="--objective decay|margin|gain: the best value "
+                                             "reached (σ, certified ρ, or ‖K‖₂)"),
+        "seconds_compile": _SECONDS,
         "seconds_solve": _SECONDS, "warnings": {"type": "array", "items": {"type": "string"}},
         "attempts": {"type": "array", "items": {"type": "object"}},
         "alpha_design": _num(), "stability_margin": _num(minimum=0),

@@ -60,7 +60,8 @@ def optimise(plant: IntervalPlant, order: int, func, opts: DesignOptions,
             lo, hi = hi, 2 * hi
         _bisect(lo, hi, lambda s: keep(run(plant, base.with_(decay=s)), s), deadline)
         out = best["r"]
-        out.details["objective"] = {"name": "decay", "value": best["value"] or opts.decay}
+        out.details["objective_result"] = {"name": "decay",
+                                           "value": best["value"] or opts.decay}
     elif opts.objective == "margin":
         lo, hi = 1.0, 2.0
         while time.perf_counter() < deadline and keep(
@@ -70,7 +71,7 @@ def optimise(plant: IntervalPlant, order: int, func, opts: DesignOptions,
         out = best["r"]
         rho = best["value"] or 1.0
         out.details["certified_scale"] = rho
-        out.details["objective"] = {"name": "margin", "value": rho}
+        out.details["objective_result"] = {"name": "margin", "value": rho}
         if best["value"] is not None:  # the design of the wider box, verified on the plant
             out.verification = run_verify(plant, out, base)
     else:  # gain
@@ -78,8 +79,10 @@ def optimise(plant: IntervalPlant, order: int, func, opts: DesignOptions,
         _bisect(0.0, g0, lambda g: keep(run(plant, base.with_(gain_bound=max(g, 1e-9))), g)
                 if g > 0 else False, deadline)
         out = best["r"]
-        out.details["objective"] = {"name": "gain", "value": out.controller.gain_norm()}
-    out.warn(f"objective {opts.objective}: best value {out.details['objective']['value']:.4g} "
+        out.details["objective_result"] = {"name": "gain",
+                                           "value": out.controller.gain_norm()}
+    best_value = out.details["objective_result"]["value"]
+    out.warn(f"objective {opts.objective}: best value {best_value:.4g} "
              f"within {opts.objective_budget:g} s")
     return out
 

@@ -1,0 +1,41 @@
+"""Regression tests of defects users reported (issue 27's list), one per defect."""
+
+from __future__ import annotations
+
+import json
+
+import jsonschema
+import pytest
+from conftest import SMALL_PLANT
+
+import folmi
+from folmi.cli import main
+
+
+@pytest.mark.parametrize("objective", ["decay", "margin", "gain"])
+def test_d7_every_objective_output_validates(tmp_path, capsys, objective):
+    """D7: design --objective X --json wrote design.objective as an object where the schema
+    says string; the result is now design.objective_result = {name, value}."""
+    plant, out = tmp_path / "p.toml", tmp_path / "o.json"
+    plant.write_text(SMALL_PLANT)
+    code = main(["design", str(plant), "--order", "0", "--objective", objective,
+                 "--objective-budget", "2", "--samples", "50", "--quiet", "--json", str(out)])
+    capsys.readouterr()
+    assert code in (0, 5)
+    doc = json.loads(out.read_text())
+    jsonschema.validate(doc, folmi.json_schema("design"))
+    res = doc["design"]["objective_result"]
+    assert res["name"] == objective and isinstance(res["value"], float)
+    assert isinstance(doc["design"]["objective"], str)
+
+
+def test_d16_a_key_after_a_toml_table_is_named(tmp_path, capsys):
+    """D16: B = ... written after the [A] table belongs to A in TOML; the message said
+    "B: missing key"; it now names A.B and says why."""
+    f = tmp_path / "p.toml"
+    f.write_text('alpha = 0.8\nC = [[1.0, 0.0]]\n[A]\nlower = [[-2.0, 0.0], [0.0, -3.0]]\n'
+                 'upper = [[-1.0, 0.0], [0.0, -3.0]]\nB = [[0.0], [1.0]]\n')
+    code = main(["analyze", str(f)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert ": A.B: unknown key" in err[0] and "[A] header" in err[0]
