@@ -39,3 +39,15 @@ def test_d16_a_key_after_a_toml_table_is_named(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
     assert ": A.B: unknown key" in err[0] and "[A] header" in err[0]
+
+
+def test_d17_bode_without_crossovers_says_so(tmp_path, capsys):
+    """D17: plot bode printed "gain margin inf dB (infx) at w = nan" for a loop whose phase
+    never reaches −180°; it now says there is no phase (or gain) crossover."""
+    p, k = tmp_path / "p.toml", tmp_path / "k.toml"
+    p.write_text("alpha = 1.0\nC = [[1.0]]\nA = [[-1.0]]\nB = [[1.0]]\n")
+    k.write_text("order = 0\nD_C = [[-0.5]]\n")  # L = 0.5 / (s + 1): |L| < 1, phase > −90°
+    code = main(["plot", "bode", str(p), str(k), "-o", str(tmp_path / "b.png")])
+    out = capsys.readouterr().out
+    assert code == 0 and "no phase crossover" in out and "no gain crossover" in out
+    assert "nan" not in out and "inf" not in out

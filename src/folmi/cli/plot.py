@@ -38,6 +38,18 @@ def _add_output_options(p: argparse.ArgumentParser) -> None:
                    help="seed of the random members (default 0)")
 
 
+def _margin_text(m) -> str:
+    """Gain and phase margins in words; "no phase crossover" (no gain crossover) where the
+    phase never reaches −180° (|L| never crosses 1), instead of inf dB at w = nan."""
+    gm = (f"gain margin {m.gain_margin_db:.3f} dB ({m.gain_margin:.4g}x) at "
+          f"w = {m.phase_crossover:.4g}" if np.isfinite(m.gain_margin)
+          and np.isfinite(m.phase_crossover) else "gain margin: none (no phase crossover)")
+    pm = (f"phase margin {m.phase_margin:.2f} deg at w = {m.gain_crossover:.4g}"
+          if np.isfinite(m.phase_margin) and np.isfinite(m.gain_crossover)
+          else "phase margin: none (no gain crossover)")
+    return f"{gm}, {pm}"
+
+
 def register(sub) -> None:
     p = sub.add_parser("plot", help="figures: eigenvalues of the family, time responses")
     what = p.add_subparsers(dest="figure", required=True, parser_class=type(p))
@@ -255,16 +267,17 @@ def run_bode(args) -> int:
     fm = res.margins
     if fm is not None:
         nom = fm.nominal
-        print(f"  nominal: gain margin {nom.gain_margin_db:.3f} dB ({nom.gain_margin:.4g}x) at "
-              f"w = {nom.phase_crossover:.4g}, phase margin {nom.phase_margin:.2f} deg at "
-              f"w = {nom.gain_crossover:.4g}, min |1 + L| = {nom.stability_margin:.4g}")
+        print(f"  nominal: {_margin_text(nom)}, min |1 + L| = {nom.stability_margin:.4g}")
         if len(fm.members) > 1:
             wg, wp, ws = fm.worst_gain_margin, fm.worst_phase_margin, fm.worst_stability_margin
             print(f"  worst over {len(fm.members) - 1} members ({fm.unstable} with an unstable "
                   "closed loop, left out):")
             if wg is not None:
-                print(f"    gain margin {wg.gain_margin_db:.3f} dB ({wg.member}), phase margin "
-                      f"{wp.phase_margin:.2f} deg ({wp.member}), min |1 + L| "
+                gm = f"gain margin {wg.gain_margin_db:.3f} dB" if np.isfinite(
+                    wg.gain_margin) else "gain margin: none (no phase crossover)"
+                pm = f"phase margin {wp.phase_margin:.2f} deg" if np.isfinite(
+                    wp.phase_margin) else "phase margin: none (no gain crossover)"
+                print(f"    {gm} ({wg.member}), {pm} ({wp.member}), min |1 + L| "
                       f"{ws.stability_margin:.4g} ({ws.member})")
     _save(res.axes[0], args)
     return 0
