@@ -51,3 +51,24 @@ def test_d17_bode_without_crossovers_says_so(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0 and "no phase crossover" in out and "no gain crossover" in out
     assert "nan" not in out and "inf" not in out
+
+
+def test_d19_verify_and_margin_accept_python_control_controllers():
+    """D19: folmi.verify(plant, control.ss(...)) raised TypeError although the frequency
+    tools accept LTI controllers; a StateSpace or TransferFunction is now the controller
+    with its matrices (s read as s^α), with the same verdict as the Controller."""
+    import control
+    from conftest import paper_controller, paper_plant
+
+    p, k = paper_plant(1), paper_controller(1, 1)
+    ref = folmi.verify(p, k, samples=50, budget=0)
+    v = folmi.verify(p, k.to_statespace(), samples=50, budget=0)
+    assert v.verdict == ref.verdict == "certified"
+    tf = control.ss2tf(control.ss(-1.0, 1.0, 1.0, -0.1))
+    assert folmi.verify(p, tf, samples=50, budget=0).verdict in ("certified", "violated",
+                                                                 "inconclusive")
+    static = folmi.Controller.static([[-26.0]])
+    m = folmi.robust_margin(p, static.to_statespace(), budget=2)
+    assert m.critical_member is None or m.upper >= m.lower
+    with pytest.raises(TypeError, match="StateSpace"):
+        folmi.verify(p, "k.toml")

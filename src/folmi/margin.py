@@ -33,7 +33,7 @@ from .models import (
     closed_loop_batch,
     face_spread,
 )
-from .stability import Verdict, matignon_margins, open_loop
+from .stability import Verdict, as_controller, matignon_margins, open_loop
 from .uncertainty import scale_box
 
 __all__ = ["RobustMargin", "CriticalMember", "robust_margin", "Partition", "certify_partition",
@@ -580,9 +580,8 @@ def robust_margin(
     t0 = time.perf_counter()
     if not isinstance(plant, IntervalPlant):
         raise TypeError(f"plant must be an IntervalPlant, got {type(plant).__name__}")
+    controller = as_controller(controller)
     controller = open_loop(plant) if controller is None else controller
-    if not isinstance(controller, Controller):
-        raise TypeError(f"controller must be a Controller, got {type(controller).__name__}")
     controller.check_fits(plant)
     tolerance = validate.real(tolerance, "tolerance", 0, 1, low_open=True)
     budget = validate.real(budget, "budget", 0, low_open=True)

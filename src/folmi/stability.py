@@ -120,6 +120,23 @@ def _members_closed_loop(As, Bs, C, controller, chunk=CHUNK):
     return np.concatenate(parts)
 
 
+def as_controller(controller) -> Controller | None:
+    """A Controller as it is (or None); a continuous python-control StateSpace or
+    TransferFunction as the Controller with its matrices, its s read as s^α (the plant's
+    order), as :meth:`Controller.from_statespace`; TypeError for anything else."""
+    if controller is None or isinstance(controller, Controller):
+        return controller
+    import control
+
+    if isinstance(controller, control.TransferFunction):
+        controller = control.ss(controller)
+    if isinstance(controller, control.StateSpace):
+        return Controller.from_statespace(controller)
+    raise TypeError(f"controller must be a Controller, a python-control StateSpace or "
+                    f"TransferFunction, or None, got {type(controller).__name__} (load a "
+                    "file with folmi.load_controller)")
+
+
 def open_loop(plant: IntervalPlant) -> Controller:
     """The zero static gain: its closed loop is the open-loop plant."""
     return Controller.static(np.zeros((plant.l, plant.m)))
@@ -274,9 +291,7 @@ def verify(
     if not isinstance(plant, IntervalPlant):
         raise TypeError(f"plant must be an IntervalPlant, got {type(plant).__name__} "
                         "(load a file with folmi.load_plant)")
-    if controller is not None and not isinstance(controller, Controller):
-        raise TypeError(f"controller must be a Controller or None, got "
-                        f"{type(controller).__name__} (load a file with folmi.load_controller)")
+    controller = as_controller(controller)
     t0 = time.perf_counter()
     controller = open_loop(plant) if controller is None else controller
     controller.check_fits(plant)
