@@ -320,3 +320,26 @@ def test_spd_proof_covers_every_member_of_the_ball():
             small = np.eye(n) * mu / 100 + np.abs(K)
             assert not spd_proof(Ball(mid, big)).ok[0], trial
             assert spd_proof(Ball(mid, small)).ok[0], trial
+
+
+def test_spd_proof_decides_each_matrix_of_a_stack_on_its_own():
+    """One stack, each matrix with its own fate: proved, a non-positive diagonal, a
+    non-finite centre, a non-finite radius, an indefinite matrix; the verdicts (and the
+    shifts, in each matrix's own units) are per matrix, not for the stack as a whole."""
+    from folmi.lmi.rigorous import spd_proof
+
+    eye = np.eye(3)
+    bad_diag = np.diag([1.0, -1.0, 1.0])
+    nan_mid = eye.copy()
+    nan_mid[0, 1] = nan_mid[1, 0] = np.nan
+    indefinite = np.array([[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    mids = np.array([eye, bad_diag, nan_mid, eye, indefinite, 4.0 * eye])
+    rads = np.zeros_like(mids)
+    rads[3, 2, 2] = np.inf
+    proof = spd_proof(Ball(mids, rads))
+    assert proof.ok.tolist() == [True, False, False, False, False, True]
+    assert proof.shift[0] > 0 and np.isfinite(proof.shift[5])
+    assert proof.shift[5] > proof.shift[0]  # the shift scales with the matrix (4 I)
+    assert proof.shift[5] < 1e-13
+    single = spd_proof(Ball(eye, np.zeros((3, 3))))
+    assert single.ok.tolist() == [True] and single.shift[0] == proof.shift[0]
