@@ -309,6 +309,18 @@ def report(args, modules, tests, missing, deselected, statuses, diffs, timings, 
         name = f"`{m}`" if m != "total" else "**total**"
         lines.append(f"| {name} | {n} | " + " | ".join(str(c[s]) for s in STATUS_COLUMNS)
                      + f" | {c['skipped']} | {other} | {rate} |")
+    lines += ["", "## By function", "",
+              "| function | mutants | killed | survived | no tests | kill rate |",
+              "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    per_fn: dict[str, Counter] = {}
+    for key, status in statuses.items():
+        per_fn.setdefault(function_of_mutant(key), Counter())[status] += 1
+    for fn in sorted(per_fn, key=natural_key):
+        c = per_fn[fn]
+        n = sum(c.values()) - c["skipped"]
+        rate = f"{100 * c['killed'] / n:.0f} %" if n else "–"
+        lines.append(f"| `{fn}` | {n} | {c['killed']} | {c['survived']} | {c['no tests']} "
+                     f"| {rate} |")
     lines += ["", "## Undetected mutants", "",
               "Each survivor (and each mutant that no selected test reaches) with its diff; "
               "explain it below or add a test that kills it.", ""]
@@ -320,6 +332,15 @@ def report(args, modules, tests, missing, deselected, statuses, diffs, timings, 
         for key in sorted(undetected, key=natural_key):
             lines += [f"#### `{key}` ({by_module[m][key]})", "", fence(diffs.get(key, "")), ""]
     return "\n".join(lines) + "\n"
+
+
+def function_of_mutant(key: str) -> str:
+    """``folmi.valueset.x__fail__mutmut_3`` -> ``folmi.valueset._fail``; methods as
+    ``Class.method`` (mutmut writes ``xǁClassǁmethod``)."""
+    head = re.sub(r"__mutmut_\d+$", "", key)
+    mod, _, fn = head.rpartition(".")
+    fn = fn.removeprefix("x_") if fn.startswith("x_") else fn.removeprefix("x")
+    return f"{mod}.{fn.replace('ǁ', '.').strip('.')}"
 
 
 def natural_key(key: str):
