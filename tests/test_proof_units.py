@@ -343,3 +343,51 @@ def test_spd_proof_decides_each_matrix_of_a_stack_on_its_own():
     assert proof.shift[5] < 1e-13
     single = spd_proof(Ball(eye, np.zeros((3, 3))))
     assert single.ok.tolist() == [True] and single.shift[0] == proof.shift[0]
+
+
+def test_value_set_margins_bound_every_member_of_the_balls():
+    """valueset._margins: a lower bound of Re(ū p) over every p in the balls (checked at the
+    balls' corners in exact arithmetic), and −inf for a direction that is not a unit one."""
+    from folmi.valueset import _margins, _unit
+
+    V, G = 5, 7
+    Pr = Ball(RNG.normal(size=(V, G)), np.abs(RNG.normal(size=(V, G))) * 1e-3)
+    Pi = Ball(RNG.normal(size=(V, G)), np.abs(RNG.normal(size=(V, G))) * 1e-3)
+    ur, ui = _unit(RNG.normal(size=G), RNG.normal(size=G))
+    assert np.all(ur * ur + ui * ui <= 1)
+    m = _margins(Pr, Pi, ur, ui)
+    for g in range(G):
+        worst = min(
+            (_q(Pr.mid[v, g]) + a * _q(Pr.rad[v, g])) * _q(ur[g])
+            + (_q(Pi.mid[v, g]) + b * _q(Pi.rad[v, g])) * _q(ui[g])
+            for v in range(V) for a in (-1, 1) for b in (-1, 1))
+        assert _q(m[g]) <= worst
+        assert worst - _q(m[g]) < 1e-12  # and it is the minimum, up to rounding
+    too_long = _margins(Pr, Pi, ur * 1.01, ui * 1.01)
+    assert np.all(np.isneginf(too_long))
+    zr, zi = _unit(np.zeros(2), np.zeros(2))  # no direction: (1, 0)
+    assert zr.tolist() == [1.0, 1.0] and zi.tolist() == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("alpha", [0.5, 1.2])
+def test_value_set_basis_encloses_powers_and_angles(alpha):
+    """valueset._basis: balls of ω^k cos kφ and ω^k sin kφ (φ = απ/2) for ω from 1e-200
+    (underflow of ω^k) to 1e3, against arb at 200 bits."""
+    from folmi.valueset import _basis
+
+    omega = np.array([0.0, 1e-200, 1e-3, 0.7, 1.0, 3.3, 1e3])
+    N = 6
+    B = _basis(omega, alpha * np.pi / 2, N)
+    G = len(omega)
+    flint.ctx.prec = 200
+    try:
+        phi = flint.arb(flint.fmpq(*Fraction(alpha).as_integer_ratio())) * flint.arb.pi() / 2
+        for k in range(N + 1):
+            for g, w in enumerate(omega):
+                wk = flint.arb(flint.fmpq(*Fraction(float(w)).as_integer_ratio())) ** k
+                for col, val in ((g, wk * (k * phi).cos()), (G + g, wk * (k * phi).sin())):
+                    mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
+                    rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
+                    assert abs(val - mid) <= rad, (k, w)
+    finally:
+        flint.ctx.prec = 53

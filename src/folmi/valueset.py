@@ -305,11 +305,14 @@ def _unit(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _margins(Pr: Ball, Pi: Ball, ur: np.ndarray, ui: np.ndarray) -> np.ndarray:
-    """Rigorous lower bounds (G,) of min_v Re(ū p_v) for |u| <= 1 per column."""
+    """Rigorous lower bounds (G,) of min_v Re(ū p_v) per column; −inf where |u| <= 1 is not
+    certain (the derivative bound the margin is compared with assumes it)."""
+    ur, ui = np.broadcast_to(ur, Pr.mid.shape[-1:]), np.broadcast_to(ui, Pr.mid.shape[-1:])
     val = Pr.mid * ur + Pi.mid * ui
     err = (Pr.rad * np.abs(ur) + Pi.rad * np.abs(ui)
            + gamma(3) * (np.abs(Pr.mid * ur) + np.abs(Pi.mid * ui))) * INFL
-    return (val - err).min(axis=0)
+    unit = ur * ur + ui * ui <= 1 - 4 * U  # computed within 2u: the exact |u|² <= 1
+    return np.where(unit, (val - err).min(axis=0), -np.inf)
 
 
 def _fail(plant, p: np.ndarray, omega: float, intervals: int, R: float) -> ZeroExclusion:
