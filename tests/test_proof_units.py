@@ -391,3 +391,46 @@ def test_value_set_basis_encloses_powers_and_angles(alpha):
                     assert abs(val - mid) <= rad, (k, w)
     finally:
         flint.ctx.prec = 53
+
+
+def _scalar_box(lo: float, hi: float, alpha: float = 1.0) -> IntervalPlant:
+    return IntervalPlant(alpha, IntervalMatrix([[lo]], [[hi]]), IntervalMatrix.certain([[1.0]]),
+                         [[1.0]])
+
+
+def test_zero_exclusion_tests_the_decayed_region():
+    """a in [-1.2, -0.8]: no eigenvalue on the imaginary axis; with decay σ = 1 the
+    eigenvalues of A + σI, in [-0.2, 0.2], cross it at ω = 0."""
+    from folmi.valueset import zero_exclusion
+
+    p, k = _scalar_box(-1.2, -0.8), Controller.static([[0.0]])
+    assert zero_exclusion(p, k).holds
+    assert not zero_exclusion(p, k, decay=1.0).holds
+    assert not zero_exclusion(p, k, decay=Exact("1.0")).holds
+
+
+def test_zero_exclusion_fails_closed_when_the_loop_overflows():
+    """Entries of 1e300 (the Python API does not refuse them): the scale overflows, so
+    nothing is proved."""
+    from folmi.valueset import zero_exclusion
+
+    p = IntervalPlant(1.0, IntervalMatrix([[-1e300, 0.0], [0.0, -1e300]],
+                                          [[-0.5e300, 0.0], [0.0, -1e300]]),
+                      IntervalMatrix.certain([[1e300], [1e300]]), [[1e300, 1e300]])
+    z = zero_exclusion(p, Controller.static([[1e10]]))
+    assert not z.holds
+
+
+def test_value_set_coefficients_do_not_depend_on_the_chunk_size(monkeypatch):
+    """The vertex coefficient balls are the same whether the 2^k vertices are formed at
+    once or 3 at a time (every vertex in its own row)."""
+    import folmi.valueset as vs
+
+    A = IntervalMatrix([[-1.0, 0.5], [-2.0, -3.0]], [[-0.5, 0.7], [-1.0, -3.0]])
+    p = IntervalPlant(0.8, A, IntervalMatrix([[0.0], [1.0]], [[0.0], [1.5]]), [[1.0, 0.0]])
+    k = Controller.static([[-0.3]])
+    whole, K1, r1 = vs._coefficients(p, k, 0.0, 4.0)
+    monkeypatch.setattr(vs, "CHUNK", 3)
+    parts, K2, r2 = vs._coefficients(p, k, 0.0, 4.0)
+    assert np.array_equal(whole.mid, parts.mid) and np.array_equal(whole.rad, parts.rad)
+    assert np.array_equal(K1, K2) and r1 == r2 and whole.mid.shape == (16, 3)
