@@ -371,24 +371,17 @@ def test_value_set_margins_bound_every_member_of_the_balls():
 
 @pytest.mark.parametrize("alpha", [0.5, 1.2])
 def test_value_set_basis_encloses_powers_and_angles(alpha):
-    """valueset._basis: balls of ω^k cos kφ and ω^k sin kφ (φ = απ/2) for ω from 1e-200
-    (underflow of ω^k) to 1e3, against arb at 200 bits."""
+    """valueset._basis: balls of ω^k cos kφ and ω^k sin kφ (φ = απ/2, for every order within
+    ALPHA_REL·α of α) for ω from 1e-200 (underflow of ω^k) to 1e3, against arb at 200 bits."""
     from folmi.valueset import _basis
 
     omega = np.array([0.0, 1e-200, 1e-3, 0.7, 1.0, 3.3, 1e3])
     N = 6
     B = _basis(omega, alpha * np.pi / 2, N)
-    G = len(omega)
     flint.ctx.prec = 200
     try:
-        phi = flint.arb(flint.fmpq(*Fraction(alpha).as_integer_ratio())) * flint.arb.pi() / 2
-        for k in range(N + 1):
-            for g, w in enumerate(omega):
-                wk = flint.arb(flint.fmpq(*Fraction(float(w)).as_integer_ratio())) ** k
-                for col, val in ((g, wk * (k * phi).cos()), (G + g, wk * (k * phi).sin())):
-                    mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
-                    rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
-                    assert abs(val - mid) <= rad, (k, w)
+        for a in (alpha, alpha * (1 - ALPHA_REL), alpha * (1 + ALPHA_REL)):
+            _basis_encloses(B, omega, N, a)
     finally:
         flint.ctx.prec = 53
 
@@ -434,3 +427,15 @@ def test_value_set_coefficients_do_not_depend_on_the_chunk_size(monkeypatch):
     parts, K2, r2 = vs._coefficients(p, k, 0.0, 4.0)
     assert np.array_equal(whole.mid, parts.mid) and np.array_equal(whole.rad, parts.rad)
     assert np.array_equal(K1, K2) and r1 == r2 and whole.mid.shape == (16, 3)
+
+
+def _basis_encloses(B: Ball, omega: np.ndarray, N: int, alpha: float) -> None:
+    G = len(omega)
+    phi = flint.arb(flint.fmpq(*Fraction(alpha).as_integer_ratio())) * flint.arb.pi() / 2
+    for k in range(N + 1):
+        for g, w in enumerate(omega):
+            wk = flint.arb(flint.fmpq(*Fraction(float(w)).as_integer_ratio())) ** k
+            for col, val in ((g, wk * (k * phi).cos()), (G + g, wk * (k * phi).sin())):
+                mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
+                rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
+                assert abs(val - mid) <= rad, (k, w, alpha)
