@@ -156,13 +156,13 @@ def _solvers(solver: str) -> list[str]:
     return [solver] + [s for s in FALLBACK_SOLVERS if s != solver and s in inst]
 
 
-def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
+def _certify(plant, controller, Acl_vertices, solver: str,
              budget: float = 0.0, decay: float = 0.0, source=None,
              order=None, progress: bool = False) -> Certificate:
     """The first certificate (per solver, then the fallbacks) that survives the rigorous
     re-check; else, with a ``budget`` (seconds) and enumerable vertices, a partition of the
     box with one certificate per sub-box (branch and bound); else the last attempt."""
-    cert = _certify_common(plant, controller, Av, Bv, Acl_vertices, solver, decay, source, order,
+    cert = _certify_common(plant, controller, Acl_vertices, solver, decay, source, order,
                            progress)
     from .defaults import ZERO_EXCLUSION_VERTEX_LIMIT
 
@@ -192,7 +192,7 @@ def _certify(plant, controller, Av, Bv, Acl_vertices, solver: str,
     return cert
 
 
-def _certify_common(plant, controller, Av, Bv, Acl_vertices, solver: str,
+def _certify_common(plant, controller, Acl_vertices, solver: str,
                     decay: float = 0.0, source=None, order=None,
                     progress: bool = False) -> Certificate:
     """One common certificate, from the first solver whose point survives the rigorous check."""
@@ -387,7 +387,7 @@ def verify(
     bad, undecided = _confirm(plant, controller, suspects, decay) if suspects else (None, None)
     cert = None
     if bad is None and certificate:
-        cert = _certify(plant, controller, Av, Bv, Acl_vertices, solver, budget, decay,
+        cert = _certify(plant, controller, Acl_vertices, solver, budget, decay,
                         source, worst_order, progress)
         if not cert.holds:  # rounding may hide an unstable member: check the worst exactly
             rest = [c for c in candidates if c[0] >= NEAR]
