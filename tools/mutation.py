@@ -89,6 +89,11 @@ DEFAULT_TESTS = [  # fast: a survivor reruns every selected test that calls its 
     "tests/test_proof_units.py",
     "tests/test_rigorous.py",
     "tests/test_valueset.py",
+    "tests/test_kill_rigorous.py",  # tests written to kill survivors, one file per module
+    "tests/test_kill_valueset.py",
+    "tests/test_kill_exact.py",
+    "tests/test_kill_certificates.py",
+    "tests/test_kill_certfile.py",
 ]
 IGNORE = shutil.ignore_patterns(
     ".git", ".venv", "venv", "mutants", "build", "dist", "__pycache__", "*.egg-info",
@@ -368,6 +373,9 @@ def main(argv: list[str] | None = None) -> int:
                          "(default: %(default)s)")
     ap.add_argument("--deselect", nargs="+", default=[], metavar="NODEID",
                     help="node ids (or prefixes) to leave out, e.g. a test too slow to repeat")
+    ap.add_argument("--mutants", nargs="+", default=[], metavar="GLOB",
+                    help="only these mutants (mutmut names, fnmatch globs, e.g. "
+                         "'folmi.valueset.x__unit__mutmut_*'); the others count as not checked")
     ap.add_argument("--max-children", type=int, default=1,
                     help="parallel mutant workers (default 1: the machine is shared)")
     ap.add_argument("--timeout-multiplier", type=float, default=15.0,
@@ -447,7 +455,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mutmut run --max-children {args.max_children} ...", flush=True)
             t0 = time.monotonic()
             with open(log_path, "a") as log:
-                proc = subprocess.Popen([exe, "run", "--max-children", str(args.max_children)],
+                proc = subprocess.Popen([exe, "run", "--max-children", str(args.max_children),
+                                         *args.mutants],
                                         cwd=work, env=menv, stdout=log, stderr=subprocess.STDOUT)
                 while True:
                     try:
