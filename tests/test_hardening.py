@@ -301,7 +301,10 @@ def test_write_error_from_any_command_is_one_line(tmp_path, files, capsys, monke
     def full(path, *args):
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(folmi.io, "write_text_atomic", full)
+    def full_stage(path, data):  # the write itself fails (the error names no file)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(folmi.io, "_stage", full_stage)
     code, _, err = run(["analyze", files[0], *FAST, "--json", tmp_path / "a.json"], capsys)
     refused(code, err, "folmi analyze: --json:", "a.json: cannot write", "No space left")
     monkeypatch.setattr(folmi.cli.analyze, "write_json", full)  # any command's own writer

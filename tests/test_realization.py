@@ -306,7 +306,7 @@ def test_cli_realize(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--method", "grunwald-letnikov"], "--dt: grunwald-letnikov needs"),
-    (["--band", "1,0.5"], "--band: needs 0 < LO < HI"),
+    (["--band", "1,0.5"], "--band: needs LO < HI"),
     (["--memory", "2"], "--memory: applies to grunwald-letnikov only"),
     (["--check", "corners"], "--check: expected"),
     (["--prefix", "1x"], "--prefix: must be a C identifier"),

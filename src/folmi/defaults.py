@@ -51,7 +51,9 @@ MAX_SEED = 2**63 - 1  # --seed
 MAX_GAIN_BOUND = 1e12  # --gain-bound (Clarabel panics on the LMI of a bound near 1e20)
 MAX_LMI_MARGIN = 1e12  # --margin
 MAX_STEPS = 10**6  # time steps of a response
-MAX_DPI = 1200.0  # resolution of PNG figures
+BAND_MIN, BAND_MAX = 1e-12, 1e12  # --omega, --band (rad per time unit)
+MIN_DPI = 10.0  # resolution of PNG figures: a 6.4-inch figure has at least 64 pixels
+MAX_DPI = 1200.0
 MAX_FIGURE_SAMPLES = 10**5  # random members drawn in a figure
 HIGH_ORDER_FACTOR = 4  # --allow-high-order: n_c <= 4 n (n_c <= n without it)
 MEMORY_BUDGET = 4 * 2**30  # estimated bytes of a run, at most (and half the physical memory)

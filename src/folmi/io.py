@@ -10,6 +10,7 @@ why a path could not be written.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import math
@@ -40,6 +41,7 @@ __all__ = [
     "write_text_atomic",
     "write_bytes_atomic",
     "write_json_atomic",
+    "write_files_atomic",
     "output_problem",
     "read_limited",
     "to_jsonable",
@@ -535,14 +537,18 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     (``/dev/null``, a terminal) or FIFO in place, never replaced.  Anything else (a
     folder, a block device, a socket) is refused with OSError, and so is every write
     error, with nothing left behind."""
-    name = os.fsdecode(os.fspath(path))
+    write_files_atomic([(path, data)])
+
+
+def _stage(name: str, data: bytes) -> tuple[str, Path] | None:
+    """Write ``data`` to a temporary file beside the regular file ``name`` (None: ``name``
+    is a character device or FIFO, written in place later)."""
     try:
         st = os.stat(name)
     except FileNotFoundError:
         st = None
     if st is not None and (stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
-        _write_in_place(name, data, st.st_mode)
-        return
+        return None
     if st is not None and not stat.S_ISREG(st.st_mode):
         code = errno.EISDIR if stat.S_ISDIR(st.st_mode) else errno.EINVAL
         raise OSError(code, f"is {_kind(st.st_mode)}, not a regular file", name)
@@ -556,15 +562,59 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        try:  # the target may have changed since the check: never rename over a non-file
-            now = os.lstat(p)
-        except FileNotFoundError:
-            now = None
-        if now is not None and not stat.S_ISREG(now.st_mode):
-            raise OSError(errno.EEXIST, f"is {_kind(now.st_mode)}, not a regular file", str(p))
-        os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
+        raise
+    return tmp, p
+
+
+@contextlib.contextmanager
+def _naming(name: str):
+    """Re-raise an OSError with ``name`` (the target, not a temporary file) as its file."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename == name:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), name) from None
+
+
+def write_files_atomic(files: list[tuple[str | os.PathLike, bytes]]) -> None:
+    """Write several files all together or not at all (as far as the system allows).
+
+    Every regular file is first written to a temporary file beside it; then the character
+    devices and FIFOs are written in place; then the temporary files are renamed over
+    their targets.  An error before the renames (a full disk, a FIFO without a reader)
+    leaves every target as it was and no temporary file behind; OSError names the file.
+    """
+    staged: list[tuple[str, Path]] = []
+    try:
+        in_place = []
+        for path, data in files:
+            name = os.fsdecode(os.fspath(path))
+            with _naming(name):
+                tmp = _stage(name, data)
+            if tmp is None:
+                in_place.append((name, data))
+            else:
+                staged.append(tmp)
+        for name, data in in_place:
+            with _naming(name):
+                _write_in_place(name, data, os.stat(name).st_mode)
+        while staged:
+            tmp, p = staged[0]
+            try:  # the target may have changed since the check: never rename over a non-file
+                now = os.lstat(p)
+            except FileNotFoundError:
+                now = None
+            if now is not None and not stat.S_ISREG(now.st_mode):
+                raise OSError(errno.EEXIST, f"is {_kind(now.st_mode)}, not a regular file",
+                              str(p))
+            os.replace(tmp, p)
+            staged.pop(0)
+    except BaseException:
+        for tmp, _ in staged:
+            Path(tmp).unlink(missing_ok=True)
         raise
 
 
@@ -588,9 +638,14 @@ def to_jsonable(obj: Any) -> Any:
     return obj
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as indented JSON (numpy values converted, non-finite floats as null)."""
+    return json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
+
+
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
     """Write ``obj`` as indented JSON, atomically."""
-    write_text_atomic(path, json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n")
+    write_text_atomic(path, json_text(obj))
 
 
 def _toml_string(text: str) -> str:

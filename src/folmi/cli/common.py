@@ -12,6 +12,7 @@ import argparse
 import math
 import os
 import stat
+import sys
 from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
@@ -21,7 +22,7 @@ from ..defaults import SAMPLES as DEFAULT_SAMPLES
 from ..defaults import SOLVER
 from ..defaults import VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from ..errors import printable
-from ..io import InputError, output_problem, write_json_atomic, write_text_atomic
+from ..io import InputError, json_text, output_problem, write_files_atomic
 from ..lmi import check_solver
 from ..models import IntervalPlant
 from . import OptionValueError
@@ -62,10 +63,18 @@ def _type_error(exc: Exception) -> argparse.ArgumentTypeError:
     return OptionValueError(str(exc).removeprefix(_NAME + " "))
 
 
+def _ascii(text: str) -> None:
+    """Numbers are written in ASCII digits (int() and Decimal() also take '٣')."""
+    if not text.isascii():
+        raise argparse.ArgumentTypeError(f"expected a number in ASCII digits, got "
+                                         f"{printable(text[:40])!r}")
+
+
 def int_option(low: int | None = 0, high: int | None = None) -> Callable[[str], int]:
     """An argparse ``type=``: an integer in [low, high] (``1e6`` and ``10_000`` accepted)."""
 
     def parse(text: str) -> int:
+        _ascii(text)
         try:
             value = int(text)
         except ValueError:
@@ -93,6 +102,7 @@ def float_option(low: float | None = None, high: float | None = None, low_open: 
     def parse(text: str) -> float:
         from ..exactnum import Exact, NotFinite
 
+        _ascii(text)
         try:
             x = Exact(text)  # the decimal as written, exactly
         except NotFinite:
@@ -119,7 +129,7 @@ samples_int = int_option(0, defaults.MAX_SAMPLES)
 seed_int = int_option(0, defaults.MAX_SEED)
 vertex_limit_int = int_option(1, defaults.MAX_VERTEX_LIMIT)
 steps_int = int_option(1, defaults.MAX_STEPS)
-dpi_float = float_option(0.0, defaults.MAX_DPI, low_open=True)
+dpi_float = float_option(defaults.MIN_DPI, defaults.MAX_DPI)
 figure_samples_int = int_option(0, defaults.MAX_FIGURE_SAMPLES)
 
 
@@ -128,8 +138,9 @@ def float_list(text: str, option: str, n: int | Sequence[int] | None = None,
     """'1,-1,0.5' -> array([1., -1., 0.5]): finite numbers with |x| <= bound, and n of them
     (or one of the counts n) when given; InputError naming ``option`` otherwise."""
     try:
+        _ascii(text)
         values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
+    except (ValueError, argparse.ArgumentTypeError):
         raise InputError(option, "", f"expected comma-separated numbers, got {text!r}") from None
     if not np.all(np.isfinite(values)) or np.any(np.abs(values) > bound):
         raise InputError(option, "", f"values must be finite with |x| <= {bound:.0e}, got "
@@ -139,6 +150,19 @@ def float_list(text: str, option: str, n: int | Sequence[int] | None = None,
         want = " or ".join(str(c) for c in counts)
         raise InputError(option, "", f"expected {want} values, got {values.size}")
     return values
+
+
+def frequency_band(text: str, option: str) -> tuple[float, float]:
+    """'LO,HI' -> (lo, hi): frequencies in rad per time unit with BAND_MIN <= lo < hi <=
+    BAND_MAX (folmi.defaults); InputError naming ``option`` otherwise."""
+    values = float_list(text, option, 2)
+    lo, hi = float(values[0]), float(values[1])
+    if not lo < hi:
+        raise InputError(option, "", f"needs LO < HI, got {text!r}")
+    if not (defaults.BAND_MIN <= lo and hi <= defaults.BAND_MAX):
+        raise InputError(option, "", f"frequencies must lie in [{defaults.BAND_MIN:g}, "
+                         f"{defaults.BAND_MAX:g}] rad per time unit, got {text!r}")
+    return lo, hi
 
 
 def add_member_options(p: argparse.ArgumentParser, per: str = "checked") -> None:
@@ -219,15 +243,55 @@ def _is_device(path: str) -> bool:
     return stat.S_ISCHR(mode) or stat.S_ISFIFO(mode)
 
 
+class Outputs:
+    """The files one command writes, committed together at its end (all or none).
+
+    Paths are checked when the command starts (:func:`check_outputs`); the command then
+    computes, :meth:`add`s each output and :meth:`commit`s them in one
+    :func:`folmi.io.write_files_atomic`, so a failing write (exit 2) leaves no output.
+    """
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, bytes, str]] = []
+
+    def add(self, path: str | None, content: str | bytes, option: str) -> None:
+        if path is not None:
+            data = content.encode("utf-8", "surrogateescape") if isinstance(content, str) \
+                else content
+            self.items.append((path, data, option))
+
+    def add_json(self, path: str | None, obj: dict, option: str = "--json") -> None:
+        if path is not None:
+            self.add(path, json_text(obj), option)
+
+    def commit(self) -> None:
+        """Write every output; OSError becomes an InputError naming the failing option."""
+        try:
+            write_files_atomic([(path, data) for path, data, _ in self.items])
+        except OSError as exc:
+            failed = exc.filename
+            path, option = next(((p, o) for p, _, o in self.items
+                                 if os.fsdecode(os.fspath(p)) == failed),
+                                (self.items[0][0], self.items[0][2]))
+            raise InputError(option, "", f"{path}: cannot write ({exc.strerror or exc})"
+                             ) from None
+        finally:
+            self.items = []
+
+
+def commit_after_stdout(out: Outputs) -> None:
+    """Flush what the command printed, then :meth:`Outputs.commit`: a standard output that
+    fails (a full disk, a closed pipe) stops the command before any file is written."""
+    sys.stdout.flush()
+    out.commit()
+
+
 def write_output(path: str | None, text: str, option: str) -> None:
-    """Write ``text`` to ``path`` (atomically for a regular file); a write error (disk
-    full, a file made read-only meanwhile ...) is an InputError naming the option."""
-    if path is None:
-        return
-    try:
-        write_text_atomic(path, text)
-    except OSError as exc:
-        raise InputError(option, "", f"{path}: cannot write ({exc.strerror or exc})") from None
+    """One output file (atomically for a regular file); a write error (disk full, a file
+    made read-only meanwhile ...) is an InputError naming the option."""
+    out = Outputs()
+    out.add(path, text, option)
+    out.commit()
 
 
 # ------------------------------------------------------------------------ resource limits
@@ -327,13 +391,10 @@ def result_json(plant: IntervalPlant, **parts) -> dict:
 
 
 def write_json(path: str | None, obj: dict, option: str = "--json") -> None:
-    """:func:`folmi.io.write_json_atomic`; a write error is an InputError naming the option."""
-    if path is None:
-        return
-    try:
-        write_json_atomic(path, obj)
-    except OSError as exc:
-        raise InputError(option, "", f"{path}: cannot write ({exc.strerror or exc})") from None
+    """:func:`write_output` of ``obj`` as indented JSON."""
+    out = Outputs()
+    out.add_json(path, obj, option)
+    out.commit()
 
 
 def fmt(x: float | None, spec: str = ".4f") -> str:

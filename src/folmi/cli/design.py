@@ -9,6 +9,7 @@ from ..defaults import MAX_GAIN_BOUND, MAX_LMI_MARGIN
 from ..io import InputError, dump_controller_toml, load_plant
 from ..synthesis import METHODS, DesignResult, design
 from .common import (
+    Outputs,
     add_verify_options,
     check_orders,
     check_outputs,
@@ -23,8 +24,6 @@ from .common import (
     print_verification,
     result_json,
     show,
-    write_json,
-    write_output,
 )
 
 MAX_ORDER = 1000  # orders above this are refused while parsing (before any plant is read)
@@ -226,17 +225,20 @@ def run(args) -> int:
                 line.close()
         print_result(r, shown)
         results.append(r)
+    out = Outputs()
     if args.controller_out:
         for r in results:
             if r.controller is not None:
                 text = dump_controller_toml(r.controller, f"folmi design --method {r.method}, "
                                             f"n_c = {r.order}, verdict {r.verdict or 'none'}")
-                write_output(controller_path(args.controller_out, r.order, several), text,
-                             "--controller-out")
+                out.add(controller_path(args.controller_out, r.order, several), text,
+                        "--controller-out")
     if several:
         print_table(results)
-        write_json(args.json, result_json(plant, designs=[r.to_dict() for r in results]))
+        out.add_json(args.json, result_json(plant, designs=[r.to_dict() for r in results]))
+        out.commit()
         codes = [design_exit_code(r) for r in results]
         return next((c for c in codes if c != 0), 0)
-    write_json(args.json, result_json(plant, **results[0].to_dict()))
+    out.add_json(args.json, result_json(plant, **results[0].to_dict()))
+    out.commit()
     return design_exit_code(results[0])

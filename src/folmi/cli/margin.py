@@ -8,6 +8,7 @@ from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE, SEARCH_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
 from .common import (
     add_verify_options,
+    check_outputs,
     check_verify_options,
     describe_plant,
     float_option,
@@ -41,6 +42,7 @@ def run(args) -> int:
     from ..stability import verify
 
     check_verify_options(args)
+    check_outputs([(args.json, "--json")], inputs=[args.plant, args.controller])
     if not (np.isfinite(args.tolerance) and 0 < args.tolerance < 1):
         raise InputError("--tolerance", "", f"must be in (0, 1), got {args.tolerance}")
     if not (np.isfinite(args.budget) and args.budget > 0):

@@ -13,9 +13,10 @@ from ..defaults import FIGURE_FORMATS
 from ..defaults import SEARCH_VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
 from .common import (
-    check_output,
+    check_outputs,
     dpi_float,
     figure_samples_int,
+    frequency_band,
     int_option,
     positive_float,
     samples_int,
@@ -119,7 +120,8 @@ def _check_common(args) -> None:
     if suffix not in FIGURE_FORMATS:
         raise InputError("--output", "", f"unknown figure type {suffix or '(none)'!r} "
                          "(use .png, .svg or .pdf)")
-    check_output(args.output, "--output")
+    check_outputs([(args.output, "--output")],
+                  inputs=[getattr(args, "plant", None), getattr(args, "controller", None)])
     if not math.isfinite(args.dpi) or args.dpi <= 0:
         raise InputError("--dpi", "", f"must be > 0, got {args.dpi}")
     if args.samples < 0:
@@ -212,12 +214,7 @@ def run_response(args) -> int:
 def _omega_range(text: str | None, points: int) -> np.ndarray | None:
     if text is None:
         return None
-    try:
-        lo, hi = (float(v) for v in text.split(","))
-    except ValueError:
-        raise InputError("--omega", "", f"expected LO,HI, got {text!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise InputError("--omega", "", f"needs 0 < LO < HI < inf, got {text!r}")
+    lo, hi = frequency_band(text, "--omega")
     decades = math.log10(hi / lo)
     return np.logspace(math.log10(lo), math.log10(hi), max(int(decades * points) + 1, 2))
 

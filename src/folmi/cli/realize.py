@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
-from .common import check_output, int_option, positive_float
+from ..io import InputError, load_controller, load_plant
+from .common import Outputs, check_outputs, frequency_band, int_option, positive_float
 
 # as in folmi.realization (not imported here: python-control loads on first use)
 METHODS = ("oustaloup", "oustaloup-refined", "matsuda", "grunwald-letnikov")
@@ -58,14 +58,7 @@ def register(sub) -> None:
 def _band(text: str | None) -> tuple[float, float] | None:
     if text is None:
         return None
-    parts = text.split(",")
-    try:
-        lo, hi = (float(v) for v in parts)
-    except ValueError:
-        raise InputError("--band", "", f"expected two comma-separated numbers LO,HI, got "
-                         f"{text!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise InputError("--band", "", f"needs 0 < LO < HI < inf, got {text!r}")
+    lo, hi = frequency_band(text, "--band")
     return lo, hi
 
 
@@ -96,8 +89,8 @@ def _check_options(args) -> None:
     if not ok:
         raise InputError("--check", "", f"expected vertices, samples:N, nominal or none, got "
                          f"{args.check!r}")
-    check_output(args.output, "--output")
-    check_output(args.header, "--header")
+    check_outputs([(args.output, "--output"), (args.header, "--header")],
+                  inputs=[args.plant, args.controller])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,8 +163,10 @@ def run(args: argparse.Namespace) -> int:
     out["plant"] = {"name": plant.name, "alpha": plant.alpha, "n": plant.n, "l": plant.l,
                     "m": plant.m}
     out["nyquist_check"] = checked
-    write_json_atomic(args.output, out)
+    files = Outputs()
+    files.add_json(args.output, out, "--output")
     if header is not None:
-        write_text_atomic(args.header, header)
+        files.add(args.header, header, "--header")
+    files.commit()
     print(f"  wrote {args.output}" + (f", {args.header}" if args.header else ""))
     return 0

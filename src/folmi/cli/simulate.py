@@ -15,8 +15,17 @@ import re
 import numpy as np
 
 from .. import defaults
-from ..io import InputError, load_controller, load_plant, write_json_atomic, write_text_atomic
-from .common import check_outputs, float_list, positive_float, samples_int, seed_int, steps_int
+from ..io import InputError, load_controller, load_plant
+from .common import (
+    Outputs,
+    check_outputs,
+    commit_after_stdout,
+    float_list,
+    positive_float,
+    samples_int,
+    seed_int,
+    steps_int,
+)
 
 METHODS = ("auto", "exact", "trapezoid", "trapezoid-direct")  # folmi.simulation.METHODS
 DEFAULT_STEPS = 1000
@@ -190,16 +199,16 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("simulate", "", str(exc)) from None
     _check_finite(res)
     summary = _summary(plant, ctrl, res, member, A, B, args, dx0)
-    if args.csv:
-        write_text_atomic(args.csv, csv_text(res))
-    if args.json:
-        write_json_atomic(args.json, summary)
+    out = Outputs()  # written after the summary is printed: a failing stdout leaves no file
+    out.add(args.csv, csv_text(res), "--csv")
+    out.add_json(args.json, summary)
     print(f"folmi simulate: {args.controller} on {args.plant} ({member})")
     print(
         f"  alpha={plant.alpha:g}, t in [0, {args.t_final:g}], {args.steps} steps, "
         f"method {res.method}" + (f" (Mittag-Leffler route {res.ml_route})" if res.ml_route else "")
     )
     print("  " + norm_line(res, n))
+    commit_after_stdout(out)
     if args.csv:
         print(f"  wrote {args.csv} ({len(res.time)} rows: {', '.join(columns(res))})")
     return 0
@@ -329,10 +338,9 @@ def run_realized(args: argparse.Namespace) -> int:
         "max_abs_plant_state_deviation_same_scheme": dev_same,
         "scheme_error_on_ideal_loop": dev_scheme,
     }
-    if args.csv:
-        write_text_atomic(args.csv, csv_text(res))
-    if args.json:
-        write_json_atomic(args.json, summary)
+    out = Outputs()  # written after the summary is printed: a failing stdout leaves no file
+    out.add(args.csv, csv_text(res), "--csv")
+    out.add_json(args.json, summary)
     kind = ("sampled-data loop, zero-order hold" if real.discrete else
             "mixed-order loop: plant alpha = " f"{plant.alpha:g}, controller order 1")
     print(f"folmi simulate: {src} ({real.method}, {real.states} states) for "
@@ -344,6 +352,7 @@ def run_realized(args: argparse.Namespace) -> int:
           f"scheme's own error on the ideal loop: {dev_scheme:.3g}")
     print("  " + norm_line(res, n))
     nk = res.nstates - n
+    commit_after_stdout(out)
     if args.csv:
         print(f"  wrote {args.csv} ({len(res.time)} rows: t, {n} plant states, {nk} controller "
               f"state{'' if nk == 1 else 's'}, {', '.join(res.output_labels)}, "

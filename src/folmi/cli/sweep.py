@@ -13,7 +13,7 @@ from collections import Counter
 
 from ..io import InputError, write_json_atomic
 from ..sweep import AXES, ERROR_EXIT, TASKS, check_out, require_dask
-from .common import add_member_options, dpi_float, int_option
+from .common import add_member_options, check_outputs, dpi_float, int_option
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 LETTERS = {"certified": "C", "violated": "V", "inconclusive": "I", "none": "-", "error": "E"}
@@ -114,6 +114,8 @@ def run(args) -> int:
                          "workers are used with --scheduler)")
     if args.json:
         check_out(args.json, "--json", (".json",))
+    check_outputs([(args.out, "--out"), (args.json, "--json")],
+                  inputs=[*args.plants, args.controller])
     plan = prepare(args.plants, args.orders or "0-1", args.scale, args.alpha,
                    args.methods or "auto", args.task, args.controller, args.out, args.resume,
                    samples=args.samples, seed=args.seed, vertex_limit=args.vertex_limit,
@@ -190,6 +192,7 @@ def run_plot(args) -> int:
     from ..sweep import choose_axes, plot_sweep, read_results
 
     path = check_out(args.output, "--output", FIGURE_TYPES)
+    check_outputs([(args.output, "--output")], inputs=[args.results])
     if not math.isfinite(args.dpi) or args.dpi <= 0:
         raise InputError("--dpi", "", f"must be > 0, got {args.dpi}")
     if args.x is not None and args.x == args.y:

@@ -6,6 +6,7 @@ from ..defaults import BRANCH_BUDGET
 from ..io import InputError, load_controller, load_plant
 from ..stability import verify
 from .common import (
+    Outputs,
     add_verify_options,
     check_outputs,
     check_verify_budget,
@@ -17,7 +18,6 @@ from .common import (
     result_json,
     show,
     verdict_exit_code,
-    write_json,
 )
 
 
@@ -61,16 +61,18 @@ def run(args) -> int:
     print("  " + describe_plant(plant))
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print_verification(v)
-    write_json(args.json, result_json(plant, controller=ctrl.to_dict(), verification=v.to_dict()))
-    if args.certificate_out:
-        if v.certificate.holds:
-            from ..certfile import certificate_dict
+    out = Outputs()
+    out.add_json(args.json, result_json(plant, controller=ctrl.to_dict(),
+                                        verification=v.to_dict()))
+    if args.certificate_out and v.certificate.holds:
+        from ..certfile import certificate_dict
 
-            write_json(args.certificate_out,
-                       certificate_dict(plant, ctrl, v.certificate, args.stability_margin,
-                                        args.decay), "--certificate-out")
-            print(f"  wrote {show(args.certificate_out)} (folmi check-certificate re-validates "
-                  "it)")
-        else:
-            print(f"  no certificate to write to {show(args.certificate_out)}")
+        out.add_json(args.certificate_out,
+                     certificate_dict(plant, ctrl, v.certificate, args.stability_margin,
+                                      args.decay), "--certificate-out")
+    out.commit()
+    if args.certificate_out:
+        print(f"  wrote {show(args.certificate_out)} (folmi check-certificate re-validates it)"
+              if v.certificate.holds else f"  no certificate to write to "
+              f"{show(args.certificate_out)}")
     return verdict_exit_code(v.verdict)

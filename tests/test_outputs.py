@@ -1,0 +1,164 @@
+"""No input overwritten, nothing half-written: every command's outputs are checked first
+and committed together (issue: hardening of the newer commands)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import pytest
+from conftest import SMALL_CONTROLLER, SMALL_PLANT
+
+from folmi.cli import main
+from folmi.io import write_files_atomic
+
+FAST = ["--samples", "20"]
+
+
+@pytest.fixture
+def files(tmp_path):
+    """A small plant and controller as TOML, and the plant again as JSON."""
+    import folmi
+
+    plant, ctrl = tmp_path / "p.toml", tmp_path / "k.toml"
+    plant.write_text(SMALL_PLANT)
+    ctrl.write_text(SMALL_CONTROLLER)
+    pj = tmp_path / "p.json"
+    folmi.load_plant(plant)  # parses
+    pj.write_text(_plant_json(folmi.load_plant(plant)))
+    return plant, ctrl, pj
+
+
+def _plant_json(plant) -> str:
+    import json
+
+    return json.dumps({"alpha": plant.alpha, "C": plant.C.tolist(),
+                       "A": {"lower": plant.A.lower.tolist(), "upper": plant.A.upper.tolist()},
+                       "B": {"lower": plant.B.lower.tolist(), "upper": plant.B.upper.tolist()}})
+
+
+def refused(argv, capsys, *fragments) -> str:
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse's own one-line usage error
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for f in fragments:
+        assert f in lines[0], (f, lines[0])
+    return lines[0]
+
+
+def snapshot(folder) -> dict:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["margin", "{pj}", "{k}", "--json", "{pj}"], "--json"),
+    (["margin", "{p}", "{k}", "--json", "{k}"], "--json"),
+    (["realize", "{p}", "{k}", "-o", "{k}"], "--output"),
+    (["realize", "{p}", "{k}", "-o", "{d}/r.json", "--header", "{p}"], "--header"),
+    (["sweep", "{pj}", "--out", "{d}/s.csv", "--json", "{pj}"], "--json"),
+    (["sweep", "{p}", "--out", "{p}"], "--out"),
+    (["sweep", "{p}", "--task", "verify", "--controller", "{k}", "--out", "{k}"], "--out"),
+    (["plot", "eigenvalues", "{p}", "{k}", "-o", "{d}/x.png", "--samples", "0"], None),
+])
+def test_no_command_overwrites_its_inputs(tmp_path, files, capsys, argv, option):
+    p, k, pj = files
+    before = snapshot(tmp_path)
+    argv = [a.format(p=p, k=k, pj=pj, d=tmp_path) for a in argv]
+    if option is None:  # plot: the figure path is the plant (the png suffix is checked first)
+        png = tmp_path / "plant.png"
+        png.write_bytes(p.read_bytes())
+        argv = ["plot", "eigenvalues", str(png), str(k), "-o", str(png), "--samples", "0"]
+        before = snapshot(tmp_path)
+        option = "--output"
+    refused(argv, capsys, option, "input file")
+    assert snapshot(tmp_path) == before
+
+
+def test_realize_refuses_one_file_for_two_outputs(tmp_path, files, capsys):
+    p, k, _ = files
+    before = snapshot(tmp_path)
+    refused(["realize", p, k, "-o", tmp_path / "r.json", "--header", tmp_path / "r.json"],
+            capsys, "--header", "also the file of --output")
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+@pytest.mark.parametrize("argv", [
+    ["simulate", "{p}", "{k}", "--t-final", "1", "--steps", "20", "--csv", "{d}/ok.csv",
+     "--json", "{fifo}"],
+    ["verify", "{p}", "{k}", *FAST, "--json", "{d}/ok.json", "--certificate-out", "{fifo}"],
+    ["realize", "{p}", "{k}", "-o", "{d}/ok.json", "--header", "{fifo}", "--check", "none"],
+])
+def test_a_failing_output_leaves_no_other_output(tmp_path, files, capsys, argv):
+    """The last output is a FIFO with no reader: the write fails (exit 2) and the outputs
+    before it, computed and ready, are not written either."""
+    p, k, _ = files
+    fifo = tmp_path / "nobody.fifo"
+    os.mkfifo(fifo)
+    argv = [a.format(p=p, k=k, d=tmp_path, fifo=fifo) for a in argv]
+    refused(argv, capsys, "nobody.fifo", "no reader")
+    assert sorted(x.name for x in tmp_path.iterdir()) == sorted(
+        ["p.toml", "k.toml", "p.json", "nobody.fifo"])
+
+
+def test_design_writes_controller_and_json_together(tmp_path, files, capsys):
+    p, _, _ = files
+    fifo = tmp_path / "nobody.fifo"
+    os.mkfifo(fifo)
+    refused(["design", p, "--order", "0", "--method", "paper", *FAST,
+             "--quiet", "--controller-out", tmp_path / "c.toml", "--json", fifo], capsys, "--json")
+    assert not (tmp_path / "c.toml").exists()
+
+
+def test_a_failing_standard_output_leaves_no_file(tmp_path, files, capsys, monkeypatch):
+    """simulate prints its summary before it writes: stdout on a full disk, no CSV."""
+    p, k, _ = files
+
+    def full():
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(sys.stdout, "flush", full)
+    try:
+        code = main(["simulate", str(p), str(k), "--t-final", "1", "--steps", "20",
+                     "--csv", str(tmp_path / "s.csv")])
+    finally:
+        monkeypatch.undo()
+    assert code == 2
+    assert not (tmp_path / "s.csv").exists()
+
+
+def test_write_files_atomic_is_all_or_nothing(tmp_path):
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    a.write_text("old a")
+    fifo = tmp_path / "f"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError) as info:
+        write_files_atomic([(a, b"new a"), (b, b"new b"), (fifo, b"x")])
+    assert info.value.filename == str(fifo)
+    assert a.read_text() == "old a" and not b.exists()
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.txt", "f"]  # no temporary file
+    write_files_atomic([(a, b"new a"), (b, b"new b")])
+    assert a.read_text() == "new a" and b.read_text() == "new b"
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["plot", "eigenvalues", "{p}", "{k}", "-o", "{d}/e.png", "--dpi", "1e-300"], "--dpi"),
+    (["plot", "eigenvalues", "{p}", "{k}", "-o", "{d}/e.png", "--dpi", "\u0663"], "--dpi"),
+    (["verify", "{p}", "{k}", "--samples", "\u0663"], "--samples"),
+    (["simulate", "{p}", "{k}", "--t-final", "1", "--x0", "\u0661,0"], "--x0"),
+    (["plot", "bode", "{p}", "{k}", "-o", "{d}/b.png", "--omega", "1e-300,1e300"], "--omega"),
+    (["realize", "{p}", "{k}", "-o", "{d}/r.json", "--band", "1e-300,1e300"], "--band"),
+    (["realize", "{p}", "{k}", "-o", "{d}/r.json", "--band", "\u0661,2"], "--band"),
+    (["reproduce", "{d}/rep", "--dpi", "3"], "--dpi"),
+])
+def test_option_ranges_are_checked_when_parsed(tmp_path, files, capsys, argv, option):
+    """Options that once ended in an internal error (exit 70) or a half-written folder."""
+    p, k, _ = files
+    before = snapshot(tmp_path)
+    refused([a.format(p=p, k=k, d=tmp_path) for a in argv], capsys, option)
+    assert snapshot(tmp_path) == before and not (tmp_path / "rep").exists()
