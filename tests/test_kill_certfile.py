@@ -117,8 +117,10 @@ def test_norm_bound_file_records_the_multiplier_and_rechecks():
 
 def test_nothing_to_write_is_refused():
     p = scalar()
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="no certificate to write"):
         certificate_dict(p, K0, Certificate("vertex-lmi", True, P=None))
+    d = certificate_dict(p, K0, Certificate("vertex-lmi", True, P=np.eye(1)))
+    assert d["region"] == {"stability_margin": 0.0, "decay": 0.0}
     with pytest.raises(ValueError):
         certificate_dict(p, K0, Certificate("lyapunov-lmi", True, P=np.eye(1)))
     with pytest.raises(ValueError):  # a tree kind without its partition
@@ -136,7 +138,7 @@ def test_partition_file_round_trip():
     assert d["kind"] == "partition-lmi" and d["alpha"] == 0.8 and d["solver"] == "S"
     assert d["covers"] == {"partition": "whole box", "leaves": 2}
     assert d["bounds"] == {"rigorous": True} and d["plant"] == p.to_dict()
-    assert d["controller"] == KZ.to_dict()
+    assert d["controller"] == KZ.to_dict() and isinstance(d["folmi_version"], str)
     assert d["region"] == {"stability_margin": 0.0, "decay": 0.0}
     assert d["tree"]["entry"] == 0 and d["tree"]["at"] == 1.5
     assert d["tree"]["low"] == {"X": {"real": [[1.0, 0.0], [0.0, 1.0]],
@@ -148,6 +150,11 @@ def test_partition_file_round_trip():
     assert np.array_equal(t["low"]["X"], X1) and np.array_equal(t["high"]["X"], X2)
     r = check(p, KZ, back)
     assert r.holds and r.checked == 2 and r.failed == 0
+    real = {"entry": 0, "at": 1.5, "low": {"X": np.eye(2)}, "high": {"X": 3 * np.eye(2)}}
+    d = certificate_dict(p, KZ, Certificate("partition-lmi", True,
+                                             partition=SimpleNamespace(tree=real, leaves=2)))
+    assert d["tree"]["high"] == {"X": {"real": [[3.0, 0.0], [0.0, 3.0]], "imag": None}}
+    assert d["region"] == {"stability_margin": 0.0, "decay": 0.0}
     ztree = {"entry": 0, "at": 1.0, "low": {"zero_exclusion": 3}, "high": {"zero_exclusion": 5}}
     d = certificate_dict(p, KZ, Certificate("zero-exclusion", True,
                                              partition=SimpleNamespace(tree=ztree, leaves=2)))
@@ -220,7 +227,10 @@ def test_messages_name_the_problem():
     assert "another kind" not in e.problem
     e = refused({"format": FORMAT, "kind": "vertex-lmi", "X": {"real": [[1.0, "a"]]}},
                 "X.real")
-    assert not e.problem.startswith("X.real")
+    assert e.problem == "must hold real numbers, got strings"  # validate's, without the key
+    e = refused({"format": FORMAT, "kind": "vertex-lmi", "X": {"real": [[1.0, float("nan")]]}},
+                "X.real")
+    assert e.problem == "has a non-finite entry (NaN or Inf)"
 
 
 def split(entry=0, at=1.0, low=None, high=None):
@@ -285,7 +295,8 @@ def test_vertex_file_holds_only_for_a_stable_box():
     assert r.holds and r.checked == 4 and r.failed == 0 and r.note == ""
     assert 0 < r.bound < 1e-10
     bad = check(scalar(a=(-2.0, 1.5)), K0, parse(vfile()))  # a − b = 1 > 0 at a vertex
-    assert not bad.holds and bad.failed >= 1 and bad.note.endswith("vertices not proved")
+    assert bad.holds is False and bad.failed == 2 and bad.checked == 4
+    assert bad.note.endswith("vertices not proved")
     assert bad.note.startswith(f"{bad.failed} of 4")
 
 
@@ -384,6 +395,7 @@ def test_split_entries_are_numbered_a_then_b():
     assert check(p, K0, parse(tfile(split(0, -1.5), "zero-exclusion"))).holds
     r = check(p, K0, parse(tfile(split(0, 0.75), "zero-exclusion")))
     assert not r.holds and r.bound == np.inf  # a cut outside the box covers nothing
+    assert (r.checked, r.failed) == (1, 1) and r.note == "1 of 1 sub-boxes not proved"
     r = check(p, K0, parse(tfile(split(1, -1.5), "zero-exclusion")))
     assert not r.holds
     for e in (2, 3):  # there is no entry 2
@@ -433,6 +445,7 @@ def test_vertex_limits(monkeypatch):
     with pytest.raises(InputError) as exc:
         check(p, K0, d, vertex_limit=3)
     assert exc.value.key == "kind" and "2^2" in exc.value.problem and "3" in exc.value.problem
+    assert exc.value.source == "certificate"
     monkeypatch.setattr(folmi.defaults, "ZERO_EXCLUSION_VERTEX_LIMIT", 4)
     z = parse(tfile({"zero_exclusion": 0}, "zero-exclusion"))
     assert check(p, K0, z).holds
@@ -450,7 +463,7 @@ def test_vertex_limits(monkeypatch):
 def test_wrong_size_x_proves_nothing():
     p = scalar()
     r = check(p, K0, parse(vfile(np.eye(2))))
-    assert not r.holds and r.bound == np.inf and (r.failed, r.checked) == (0, 0)
+    assert r.holds is False and r.bound == np.inf and (r.failed, r.checked) == (0, 0)
     assert r.note == "X is 2 x 2, the closed loop is 1 x 1"
     r = check(p, K0, parse(tfile({"X": xd(np.eye(2))})))
     assert not r.holds and r.bound == np.inf
@@ -468,6 +481,7 @@ def test_a_real_x_is_used_as_hermitian_for_lemma_2():
     """For α < 1 a real X is the Hermitian X with imaginary part 0; for α >= 1 it stays real."""
     assert cf._fit_x(scalar(), K0, np.eye(1)).dtype == complex
     assert cf._fit_x(scalar(1.5), K0, np.eye(1)).dtype == float
+    assert cf._fit_x(scalar(1.0), K0, np.eye(1)).dtype == float  # Lemma 3 from α = 1 on
     Xc = np.eye(1, dtype=complex)
     assert cf._fit_x(scalar(1.5), K0, Xc) is Xc
     assert cf._fit_x(scalar(), K0, np.eye(2)) is None
@@ -483,3 +497,14 @@ def test_matrices_lists_every_x():
     assert got == [1.0, 2.0, 3.0]
     assert [float(X[0, 0]) for X in cf._matrices({"X": I2, "tree": None})] == [2.0]
     assert list(cf._matrices({"X": None, "tree": {"zero_exclusion": 0}})) == []
+
+
+def test_dynamic_controller_loop():
+    """Order 1: the closed loop [[a, −b/2], [1, −2]] (Hurwitz: s² + (2 − a)s − 2a + b/2) is
+    2 x 2; X must be 2 x 2 (a 1 x 1 X does not fit)."""
+    p = scalar(a=(-2.0, -1.0), b=(0.5, 1.0))
+    k = Controller([[-2.0]], [[1.0]], [[-0.5]], [[0.0]])  # u = −0.5 x_C, D^α x_C = −2 x_C + y
+    r = check(p, k, parse(vfile(np.eye(2))))
+    assert r.holds and r.checked == 4
+    r = check(p, k, parse(vfile()))
+    assert r.holds is False and r.note == "X is 1 x 1, the closed loop is 2 x 2"

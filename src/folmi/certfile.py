@@ -89,8 +89,9 @@ def _matrix(value: Any, src: str, key: str, n: int | None = None) -> np.ndarray:
     try:
         M = validate.matrix(value, key)
     except (TypeError, ValueError) as exc:
-        raise InputError(src, key, str(exc).removeprefix(key + " ")) from None
+        raise InputError(src, key, str(exc).removeprefix(key + " ")) from None  # pragma: no mutate
     if n is not None and M.shape != (n, n):
+        # pragma: no mutate block (an error message)
         raise InputError(src, key, f"must be {n} x {n}, got {M.shape[0]} x {M.shape[1]}")
     return M
 
@@ -100,12 +101,14 @@ def _region(data: dict, src: str) -> tuple[float, float]:
 
     reg = data.get("region") or {}
     if not isinstance(reg, dict):
+        # pragma: no mutate block (an error message)
         raise InputError(src, "region", "expected an object {stability_margin, decay}")
     out = []
     for key in ("stability_margin", "decay"):
         try:
             out.append(validate.real(reg.get(key, 0.0), key, 0))
         except (TypeError, ValueError) as exc:
+            # pragma: no mutate block (an error message)
             raise InputError(src, f"region.{key}", str(exc).removeprefix(key + " ")) from None
     return out[0], out[1]
 
@@ -119,17 +122,20 @@ def _alpha_field(data: dict, src: str):
     try:
         return validate.alpha(a)
     except (TypeError, ValueError) as exc:
+        # pragma: no mutate block (an error message)
         raise InputError(src, "alpha", str(exc).removeprefix("alpha ")) from None
 
 
 def parse(data: Any, src: str = "<certificate>") -> dict:
     """Validate the structure of a certificate file: kind, X (and Λ), as numpy."""
     if not isinstance(data, dict):
-        raise InputError(src, "", "expected a JSON object")
+        raise InputError(src, "", "expected a JSON object")  # pragma: no mutate
     if data.get("format") != FORMAT:
+        # pragma: no mutate block (an error message)
         raise InputError(src, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
     kind = data.get("kind")
     if kind not in KINDS:
+        # pragma: no mutate block (an error message)
         raise InputError(src, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind in TREE_KINDS:
         leaf = "X" if kind == "partition-lmi" else "zero_exclusion"
@@ -140,6 +146,7 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
     if kind == "norm-bound-lmi":
         raw = data.get("multiplier")
         if not isinstance(raw, list) or not raw:
+            # pragma: no mutate block (an error message)
             raise InputError(src, "multiplier", "expected a non-empty list of numbers")
         lam = _matrix([raw], src, "multiplier")[0]
     return {"kind": kind, "X": X, "multiplier": lam, "alpha": _alpha_field(data, src),
@@ -150,15 +157,18 @@ def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
     """X from its file object; it must be exactly Hermitian (real part symmetric, imaginary
     part antisymmetric): a non-Hermitian X proves nothing, so the file is malformed."""
     if not isinstance(Xd, dict) or "real" not in Xd:
+        # pragma: no mutate block (an error message)
         raise InputError(src, key, "expected an object with 'real' (and 'imag')")
     XR = _matrix(Xd["real"], src, key + ".real")
     if XR.shape[0] != XR.shape[1]:
-        raise InputError(src, key + ".real", f"must be square, got {XR.shape}")
+        raise InputError(src, key + ".real", f"must be square, got {XR.shape}")  # pragma: no mutate
     if np.any(XR != XR.T):
+        # pragma: no mutate block (an error message)
         raise InputError(src, key + ".real", "must be exactly symmetric (X is Hermitian)")
     if Xd.get("imag") is not None:
         XI = _matrix(Xd["imag"], src, key + ".imag", XR.shape[0])
         if np.any(XI != -XI.T):
+            # pragma: no mutate block (an error message)
             raise InputError(src, key + ".imag", "must be exactly antisymmetric (X is "
                              "Hermitian)")
         return XR + 1j * XI
@@ -167,28 +177,30 @@ def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
 
 def _parse_tree(node: Any, src: str, key: str, depth: int, leaf: str = "X") -> dict:
     if depth > 200:
-        raise InputError(src, key, "partition tree is deeper than 200 levels")
+        raise InputError(src, key, "partition tree is deeper than 200 levels")  # pragma: no mutate
     if not isinstance(node, dict):
-        raise InputError(src, key, f"expected a leaf {{{leaf}}} or a split "
-                         "{entry, at, low, high}")
+        raise InputError(src, key, f"expected a leaf {{{leaf}}} or a split "  # pragma: no mutate
+                         "{entry, at, low, high}")  # pragma: no mutate
     if leaf == "X" and "X" in node:
         return {"X": _parse_x(node["X"], src, key + ".X")}
     if leaf == "zero_exclusion" and "zero_exclusion" in node:
         n = node["zero_exclusion"]
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            # pragma: no mutate block (an error message)
             raise InputError(src, key + ".zero_exclusion", "expected an integer >= 0 "
                              "(frequency intervals; informative)")
         return {"zero_exclusion": n}
     if "entry" not in node:
         other = next((k for k in ("X", "zero_exclusion") if k in node and k != leaf), None)
+        # pragma: no mutate block (an error message)
         raise InputError(src, key, f"expected a leaf {{{leaf}}} or a split {{entry, at, low, "
                          "high}" + (f" (a {{{other}}} leaf belongs to another kind)"
                                     if other else ""))
     entry, at = node.get("entry"), node.get("at")
     if isinstance(entry, bool) or not isinstance(entry, int) or entry < 0:
-        raise InputError(src, key + ".entry", "expected an integer >= 0")
+        raise InputError(src, key + ".entry", "expected an integer >= 0")  # pragma: no mutate
     if isinstance(at, bool) or not isinstance(at, int | float) or not np.isfinite(at):
-        raise InputError(src, key + ".at", "expected a finite number")
+        raise InputError(src, key + ".at", "expected a finite number")  # pragma: no mutate
     return {"entry": entry, "at": float(at),
             "low": _parse_tree(node.get("low"), src, key + ".low", depth + 1, leaf),
             "high": _parse_tree(node.get("high"), src, key + ".high", depth + 1, leaf)}
@@ -233,10 +245,11 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
     try:
         plant = plant.with_stability_margin(delta)
     except ValueError as exc:
-        raise InputError("certificate", "region.stability_margin",
-                         str(exc).removeprefix("stability_margin ")) from None
+        raise InputError("certificate", "region.stability_margin",  # pragma: no mutate
+                         str(exc).removeprefix("stability_margin ")) from None  # pragma: no mutate
     for X in _matrices(cert):
         if plant.alpha >= 1 and np.iscomplexobj(X) and np.any(np.imag(X) != 0):
+            # pragma: no mutate block (an error message)
             raise InputError("certificate", "X.imag", "must be absent or zero for alpha >= 1 "
                              "(Lemma 3 needs a real symmetric X)")
     if cert["kind"] in TREE_KINDS:
@@ -247,7 +260,7 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
                                              decay)
             if st.status != "stable":  # zero exclusion needs one member proved stable
                 return RigorousCheck(False, np.inf, 1, 1, "the member at the lower bounds is "
-                                     f"not proved stable ({st.status})")
+                                     f"not proved stable ({st.status})")  # pragma: no mutate
         leaves, failed, bound = _check_tree(plant, controller, cert["tree"], decay, plant)
         return RigorousCheck(failed == 0, bound, failed, leaves,
                              "" if failed == 0 else f"{failed} of {leaves} sub-boxes not proved")
@@ -279,6 +292,7 @@ def _check_zero(sub: IntervalPlant, controller: Controller, decay: float) -> boo
     from .valueset import zero_exclusion
 
     if sub.vertex_count > ZERO_EXCLUSION_VERTEX_LIMIT:
+        # pragma: no mutate block (an error message)
         raise InputError("certificate", "tree", f"zero exclusion on 2^{sub.uncertain_entries} "
                          f"vertices is more than the limit {ZERO_EXCLUSION_VERTEX_LIMIT}")
     return zero_exclusion(sub, controller, decay).holds
@@ -296,7 +310,7 @@ def _fit_x(plant, controller, X):
 def _wrong_size(plant, controller, X) -> RigorousCheck:
     N = plant.n + controller.order
     return RigorousCheck(False, np.inf, 0, 0, f"X is {X.shape[0]} x {X.shape[1]}, the closed "
-                         f"loop is {N} x {N}")
+                         f"loop is {N} x {N}")  # pragma: no mutate
 
 
 def _check_vertices(plant: IntervalPlant, controller: Controller, X: np.ndarray,
@@ -308,10 +322,11 @@ def _check_vertices(plant: IntervalPlant, controller: Controller, X: np.ndarray,
     if Xf is None:
         return _wrong_size(plant, controller, X)
     if plant.vertex_count > vertex_limit:
+        # pragma: no mutate block (an error message)
         raise InputError("certificate", "kind", f"vertex-lmi on 2^{plant.uncertain_entries} "
                          f"vertices is more than the limit {vertex_limit}")
     r = rigorous_source_check(VertexSource(plant, controller, decay), Xf, plant.alpha)
     if r.holds:
         return r
     return RigorousCheck(False, r.bound, r.failed, r.checked, r.note if r.note.startswith("X")
-                         else f"{r.failed} of {r.checked} vertices not proved")
+                         else f"{r.failed} of {r.checked} vertices not proved")  # pragma: no mutate
