@@ -162,3 +162,83 @@ def test_option_ranges_are_checked_when_parsed(tmp_path, files, capsys, argv, op
     before = snapshot(tmp_path)
     refused([a.format(p=p, k=k, d=tmp_path) for a in argv], capsys, option)
     assert snapshot(tmp_path) == before and not (tmp_path / "rep").exists()
+
+
+# --- readers: one reader with the size, type and depth limits for every file -----------
+
+def _realization(tmp_path, files, capsys) -> dict:
+    import json
+
+    p, k, _ = files
+    out = tmp_path / "r.json"
+    assert main(["realize", str(p), str(k), "-o", str(out), "--check", "none"]) == 0
+    capsys.readouterr()
+    return json.loads(out.read_text())
+
+
+def _simulate_realized(p, k, r):
+    return ["simulate", p, k, "--t-final", "1", "--steps", "20", "--controller-realization", r]
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_realization_reader_refuses_a_fifo(tmp_path, files, capsys):
+    p, k, _ = files
+    fifo = tmp_path / "r.json"
+    os.mkfifo(fifo)  # no writer: reading it would block forever
+    refused(_simulate_realized(p, k, fifo), capsys, "r.json", "FIFO")
+
+
+@pytest.mark.parametrize("change, key", [
+    (lambda d: d.update(state_map=[1, 2]), "state_map"),
+    (lambda d: d["system"].update(A=[["1"]]), "system.A"),
+    (None, "nested too deeply"),
+])
+def test_realization_reader_refuses_malformed_content(tmp_path, files, capsys, change, key):
+    import json
+
+    p, k, _ = files
+    data = _realization(tmp_path, files, capsys)
+    bad = tmp_path / "bad.json"
+    if change is None:  # 1,000 levels: json.dumps itself cannot write it
+        text = json.dumps(data)
+        bad.write_text(text[:-1] + ', "deep": ' + "[" * 1000 + "]" * 1000 + "}")
+    else:
+        change(data)
+        bad.write_text(json.dumps(data))
+    refused(_simulate_realized(p, k, bad), capsys, "bad.json", key)
+
+
+def test_a_byte_order_mark_is_named(tmp_path, files, capsys):
+    p, k, _ = files
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbf" + p.read_bytes())
+    refused(["verify", bom, k, *FAST], capsys, "bom.toml", "byte-order mark")
+
+
+@pytest.mark.parametrize("cell, problem", [
+    ("abc", "column order"), ("nan", "column order"), ("1e999", "column order"),
+    ("header", "header repeated"),
+])
+def test_sweep_results_with_bad_input_cells_are_refused(tmp_path, files, capsys, cell, problem):
+    pytest.importorskip("dask.distributed")
+    import csv
+
+    from folmi.sweep import COLUMNS
+
+    p, _, _ = files
+    row = {c: "" for c in COLUMNS}
+    row.update(plant=str(p), plant_name="small", task="design", order="0", method="auto",
+               scale="1", alpha="0.8", seed="0", verdict="certified")
+    rows = [COLUMNS, [row[c] for c in COLUMNS]]
+    if cell == "header":
+        rows.append(COLUMNS)
+    else:
+        rows[1][COLUMNS.index("order")] = cell
+    out = tmp_path / "s.csv"
+    with out.open("w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    before = out.read_bytes()
+    refused(["sweep", p, "--out", out, "--resume", "--quiet"], capsys, "s.csv", "line",
+            problem)
+    refused(["plot", "sweep", out, "-o", tmp_path / "m.png"], capsys, "s.csv", problem)
+    assert out.read_bytes() == before

@@ -152,6 +152,9 @@ def read_mapping(path: str | os.PathLike, exact: bool = False) -> dict:
     raw = read_limited(path)
     try:
         text = raw.decode("utf-8")
+        if text.startswith("\ufeff"):
+            raise InputError(src, "", "the file starts with a byte-order mark (BOM): save it "
+                             "as UTF-8 without BOM")
         pf = Decimal if exact else float
         if suffix == ".json":
             data = json.loads(text, object_pairs_hook=_json_object, parse_float=pf,

@@ -636,7 +636,7 @@ def realization_from_dict(data: dict, src: str = "<realization>") -> Realization
     reports are re-computed from them.  Raises :class:`folmi.io.InputError` naming ``src``
     and the key for malformed content.
     """
-    from .io import InputError, controller_from_dict
+    from .io import InputError, _matrix, controller_from_dict
 
     if not isinstance(data, dict) or data.get("kind") != "folmi-realization":
         raise InputError(src, "kind", "not a folmi realization file (kind must be "
@@ -677,13 +677,9 @@ def realization_from_dict(data: dict, src: str = "<realization>") -> Realization
     l, m = ctrl.outputs, ctrl.inputs
     mats = {}
     for key in ("A", "B", "C", "D"):
-        try:
-            arr = np.array(sysd[key], dtype=float)
-        except (KeyError, TypeError, ValueError):
-            raise InputError(src, f"system.{key}", "expected a matrix of numbers") from None
-        if not np.all(np.isfinite(arr)):
-            raise InputError(src, f"system.{key}", "non-finite entry")
-        mats[key] = arr
+        if key not in sysd:
+            raise InputError(src, f"system.{key}", "missing key")
+        mats[key] = _matrix(sysd[key], src, f"system.{key}", allow_empty=True)
     A = mats["A"]
     if A.size and (A.ndim != 2 or A.shape[0] != A.shape[1]):
         raise InputError(src, "system.A", f"must be a square matrix, got shape {A.shape}")
@@ -697,12 +693,14 @@ def realization_from_dict(data: dict, src: str = "<realization>") -> Realization
                              f"{'x'.join(map(str, arr.shape))}")
     sys = _label(control.ss(mats["A"], mats["B"], mats["C"], mats["D"]), m, l)
     smap = data.get("state_map") or {}
+    if not isinstance(smap, dict):
+        raise InputError(src, "state_map", "must be a table with keys C and D")
     try:
-        Cz = np.array(smap.get("C", np.zeros((ctrl.order, n))), dtype=float).reshape(
-            ctrl.order, n)
-        Dz = np.array(smap.get("D", np.zeros((ctrl.order, m))), dtype=float).reshape(
-            ctrl.order, m)
-    except (TypeError, ValueError):
+        Cz = (_matrix(smap["C"], src, "state_map.C", allow_empty=True) if "C" in smap
+              else np.zeros((ctrl.order, n))).reshape(ctrl.order, n)
+        Dz = (_matrix(smap["D"], src, "state_map.D", allow_empty=True) if "D" in smap
+              else np.zeros((ctrl.order, m))).reshape(ctrl.order, m)
+    except ValueError:
         raise InputError(src, "state_map", f"must map {n} states to {ctrl.order}") from None
     band = data.get("band")
     try:
@@ -734,19 +732,9 @@ def default_band(plant, controller: Controller) -> tuple[float, float]:
 
 def load_realization(path) -> Realization:
     """Read a realisation JSON written by ``folmi realize`` (InputError when malformed)."""
-    import json
-    from pathlib import Path
+    from .io import read_mapping
 
-    from .io import InputError
-
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(str(path), "", f"malformed JSON ({exc})") from None
-    return realization_from_dict(data, str(path))
+    return realization_from_dict(read_mapping(path), str(path))  # size, type, depth limits
 
 
 def _c_array(name: str, M: np.ndarray) -> str:

@@ -477,7 +477,9 @@ def _csv_text(rows: Iterable[dict], header: bool = True) -> str:
 
 
 def _read_csv_rows(path: Path) -> list[dict]:
-    text = path.read_text(encoding="utf-8")
+    from .io import read_limited
+
+    text = read_limited(path).decode("utf-8")
     if text and not text.endswith("\n"):  # the last record was cut by an interruption
         text = text[: text.rfind("\n") + 1]
     reader = csv.reader(io.StringIO(text))
@@ -487,7 +489,33 @@ def _read_csv_rows(path: Path) -> list[dict]:
     if tuple(header) != COLUMNS:
         raise InputError(str(path), "", "not a folmi sweep result (its columns differ); "
                          "remove it or choose another --out")
-    return [dict(zip(COLUMNS, rec, strict=True)) for rec in reader if len(rec) == len(COLUMNS)]
+    rows = [dict(zip(COLUMNS, rec, strict=True)) for rec in reader if len(rec) == len(COLUMNS)]
+    return _checked_rows(rows, str(path), first_line=2)
+
+
+def _checked_rows(rows: list[dict], src: str, first_line: int = 1) -> list[dict]:
+    """``rows`` if every numeric cell is a number (input columns finite), else InputError
+    naming the line and column (a repeated header, 'abc', 'nan' or '1e999' as an order)."""
+    for i, row in enumerate(rows):
+        for c in (*INT_COLUMNS, *FLOAT_COLUMNS):
+            x = row.get(c)
+            if _is_missing(x) or isinstance(x, (int, float)) and not isinstance(x, bool) \
+                    and (c not in INPUT_COLUMNS or math.isfinite(x)):
+                continue
+            try:
+                v = float(x) if isinstance(x, str) and x.strip().isascii() else math.nan
+            except ValueError:
+                v = math.nan
+            ok = math.isfinite(v) and (c not in INT_COLUMNS or v.is_integer()) or (
+                c not in INPUT_COLUMNS and c in FLOAT_COLUMNS and isinstance(x, str)
+                and x.strip().lower() in ("inf", "-inf", "nan"))
+            if not ok:
+                what = "the header repeated" if row.get("plant") == "plant" else \
+                    f"column {c}: not a{' finite' if c in INPUT_COLUMNS else ''} " \
+                    f"{'integer' if c in INT_COLUMNS else 'number'}: {str(x)[:40]!r}"
+                raise InputError(src, f"line {first_line + i}" if first_line > 1 else
+                                 f"row {i + 1}", f"{what}; not a valid folmi sweep result")
+    return rows
 
 
 def _frame(rows: list[dict]) -> pd.DataFrame:
@@ -524,7 +552,8 @@ def _read_rows(p: Path) -> list[dict]:
             raise InputError(str(p), "", f"cannot read parquet ({_one_line(exc)})") from None
         if tuple(df.columns) != COLUMNS:
             raise InputError(str(p), "", "not a folmi sweep result (its columns differ)")
-        return df.astype(object).where(df.notna(), None).to_dict("records")
+        return _checked_rows(df.astype(object).where(df.notna(), None).to_dict("records"),
+                             str(p))
     try:
         return _read_csv_rows(p)
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
