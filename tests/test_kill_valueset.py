@@ -208,6 +208,15 @@ def test_margins_of_exact_points_bound_the_exact_minimum():
                     for v in range(V))
         assert _q(m[g]) <= exact
         assert exact - _q(m[g]) <= 1e-14 * (1 + abs(exact))
+    # centres 0, radii only: the bound is −(r_re |u_r| + r_im |u_i|) exactly, and the
+    # rounding of that sum must be covered as well
+    Pr = Ball(np.zeros((V, G)), np.abs(RNG.normal(size=(V, G))))
+    Pi = Ball(np.zeros((V, G)), np.abs(RNG.normal(size=(V, G))))
+    m = _margins(Pr, Pi, ur, ui)
+    for g in range(G):
+        exact = -max(_q(Pr.rad[v, g]) * abs(_q(ur[g])) + _q(Pi.rad[v, g]) * abs(_q(ui[g]))
+                     for v in range(V))
+        assert _q(m[g]) <= exact
 
 
 # ----------------------------------------------------------------- _hull_direction
@@ -262,6 +271,7 @@ def test_hull_direction_of_collinear_points_uses_the_segments_ends():
     extreme points; for these the interior point (1, 0) is the nearest, at distance 1."""
     for pts in ([[1.0, 0.5], [1.0, -1.0], [1.0, 2.0]],
                 [[1.0, 2.0], [1.0, 0.5], [1.0, -1.0], [1.0, 1.5]],
+                [[1.0, 3.0], [1.0, -2.0], [1.0, -1.0]],
                 [[3.0, -2.0], [-1.0, 2.0], [0.0, 1.0], [2.0, -1.0]]):  # x + y = 1
         pts = np.array(pts)
         u = _hull_direction(pts[:, 0], pts[:, 1])
@@ -386,3 +396,29 @@ def test_overflow_failures_report_no_interval_and_an_infinite_bound(monkeypatch)
         z = zero_exclusion(q, K0)
     assert z.holds is False and z.intervals == 0 and z.omega_max == np.inf
     assert "overflow" in z.note
+
+
+def test_basis_of_degree_one_encloses_cos_and_sin():
+    """_basis with N = 1 (a 1x1 loop): the balls of 1, ω cos φ, ω sin φ (arb, 200 bits),
+    ω = 0 included (exact zeros: the radius must still be >= 0)."""
+    import flint
+
+    from folmi.valueset import _basis
+
+    omega = np.array([0.0, 1e-310, 0.5, 1.0, 7.0])
+    for alpha in (0.3, 1.0, 1.7):
+        B = _basis(omega, alpha * np.pi / 2, 1)
+        assert np.all(B.rad >= 0)
+        flint.ctx.prec = 200
+        try:
+            phi = flint.arb(flint.fmpq(*Fraction(alpha).as_integer_ratio())) * flint.arb.pi() / 2
+            G = len(omega)
+            for k in (0, 1):
+                for g, w in enumerate(omega):
+                    wk = flint.arb(flint.fmpq(*_q(w).as_integer_ratio())) ** k
+                    for col, val in ((g, wk * (k * phi).cos()), (G + g, wk * (k * phi).sin())):
+                        mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
+                        rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
+                        assert abs(val - mid) <= rad, (alpha, k, w)
+        finally:
+            flint.ctx.prec = 53
