@@ -350,10 +350,37 @@ def test_coefficients_bound_the_exact_vertex_polynomials_and_norms():
     assert _q(row) >= max(norms)
 
 
+def _check_degree_one_basis():
+    """_basis with N = 1 (a 1x1 loop): the balls of 1, ω cos φ, ω sin φ (arb, 200 bits),
+    ω = 0 included (exact zeros: the radius must still be >= 0)."""
+    import flint
+
+    from folmi.valueset import _basis
+
+    omega = np.array([0.0, 1e-310, 0.5, 1.0, 7.0])
+    for alpha in (0.3, 1.0, 1.7):
+        B = _basis(omega, alpha * np.pi / 2, 1)
+        assert np.all(B.rad >= 0)
+        flint.ctx.prec = 200
+        try:
+            phi = flint.arb(flint.fmpq(*Fraction(alpha).as_integer_ratio())) * flint.arb.pi() / 2
+            G = len(omega)
+            for k in (0, 1):
+                for g, w in enumerate(omega):
+                    wk = flint.arb(flint.fmpq(*_q(w).as_integer_ratio())) ** k
+                    for col, val in ((g, wk * (k * phi).cos()), (G + g, wk * (k * phi).sin())):
+                        mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
+                        rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
+                        assert abs(val - mid) <= rad, (alpha, k, w)
+        finally:
+            flint.ctx.prec = 53
+
+
 def test_frequency_column_encloses_the_exact_polynomial_values():
     """_column (α = 1, s = iω): Re and Im of Σ c_k (iω)^k over every coefficient vector in
     the balls (its extreme corners, exact), with radii on the even (real) coefficients only
-    so that the Re and Im radii differ."""
+    so that the Re and Im radii differ; and its _basis for N = 1."""
+    _check_degree_one_basis()
     from folmi.valueset import _column
 
     V, N = 6, 5
@@ -397,28 +424,3 @@ def test_overflow_failures_report_no_interval_and_an_infinite_bound(monkeypatch)
     assert z.holds is False and z.intervals == 0 and z.omega_max == np.inf
     assert "overflow" in z.note
 
-
-def test_basis_of_degree_one_encloses_cos_and_sin():
-    """_basis with N = 1 (a 1x1 loop): the balls of 1, ω cos φ, ω sin φ (arb, 200 bits),
-    ω = 0 included (exact zeros: the radius must still be >= 0)."""
-    import flint
-
-    from folmi.valueset import _basis
-
-    omega = np.array([0.0, 1e-310, 0.5, 1.0, 7.0])
-    for alpha in (0.3, 1.0, 1.7):
-        B = _basis(omega, alpha * np.pi / 2, 1)
-        assert np.all(B.rad >= 0)
-        flint.ctx.prec = 200
-        try:
-            phi = flint.arb(flint.fmpq(*Fraction(alpha).as_integer_ratio())) * flint.arb.pi() / 2
-            G = len(omega)
-            for k in (0, 1):
-                for g, w in enumerate(omega):
-                    wk = flint.arb(flint.fmpq(*_q(w).as_integer_ratio())) ** k
-                    for col, val in ((g, wk * (k * phi).cos()), (G + g, wk * (k * phi).sin())):
-                        mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
-                        rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
-                        assert abs(val - mid) <= rad, (alpha, k, w)
-        finally:
-            flint.ctx.prec = 53
