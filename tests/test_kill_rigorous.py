@@ -259,3 +259,25 @@ def test_spd_proof_of_an_asymmetric_centre():
     rad = np.array([[0.0, 0.5], [0.5, 0.0]])
     assert spd_proof(Ball(mid, rad)).ok[0]
     assert spd_proof(Ball(mid.T, rad)).ok[0]
+
+
+def test_spd_proof_proves_a_margin_just_above_rumps_shift():
+    """[[1/2, 1/2 − 5u], [1/2 − 5u, 1/2]] has the exact eigenvalues 5u and 1 − 5u; Rump's
+    shift for it is (3u + 4u)/2 = 3.5u (plus η terms): a margin 1.4 times the shift is
+    proved, at every scale 4^k (the scaling is exact)."""
+    b = 0.5 - 5 * U
+    M = np.array([[0.5, b], [b, 0.5]])
+    assert F(0.5) - F(b) == 5 * F(U)
+    for k in (0, -3, 4):
+        p = spd_proof(ball(M * 4.0**k))
+        assert p.ok[0], k
+        assert p.shift[0] < 3.6 * U * 4.0**k
+    assert not spd_proof(ball(np.array([[0.5, 0.5], [0.5, 0.5]]))).ok[0]  # singular
+
+
+def test_scale_eye_on_a_deeper_stack():
+    s = scalar_ball(Exact("0.3"))
+    E = s.scale_eye((2, 4, 3, 3))
+    assert E.mid.shape == (2, 4, 3, 3)
+    assert np.array_equal(E.mid, np.broadcast_to(0.3 * np.eye(3), (2, 4, 3, 3)))
+    assert np.array_equal(E.rad, np.broadcast_to(s.rad * np.eye(3), (2, 4, 3, 3)))

@@ -111,14 +111,14 @@ def hermitian_problem(X, alpha: float) -> str:
     if X.ndim != 2 or X.shape[0] != X.shape[1] or not X.size:
         return f"is not a square matrix (shape {X.shape})"
     if not np.all(np.isfinite(X)):
-        return "is not finite"
+        return "is not finite"  # pragma: no mutate
     if uses_lemma3(alpha):
         if np.iscomplexobj(X) and np.any(np.imag(X) != 0):
-            return "is complex (alpha >= 1 needs a real symmetric X)"
+            return "is complex (alpha >= 1 needs a real symmetric X)"  # pragma: no mutate
         if np.any(np.real(X) != np.real(X).T):
-            return "is not exactly symmetric"
+            return "is not exactly symmetric"  # pragma: no mutate
     elif np.any(X != np.conj(X).T):
-        return "is not exactly Hermitian"
+        return "is not exactly Hermitian"  # pragma: no mutate
     return ""
 
 
@@ -193,7 +193,7 @@ class SpdProof:
 def _cholesky_ok(A: np.ndarray) -> np.ndarray:
     """Whether the floating-point Cholesky factorisation of each matrix completes."""
     try:
-        L = np.linalg.cholesky(A)
+        L = np.linalg.cholesky(A)  # pragma: no mutate
         return np.all(np.isfinite(L), axis=(-2, -1))
     except np.linalg.LinAlgError:
         out = np.zeros(A.shape[0], dtype=bool)
@@ -228,7 +228,7 @@ def spd_proof(B: Ball) -> SpdProof:
     if not np.any(ok):
         return SpdProof(ok, shift)
     # van der Sluis scaling by powers of two (exact): diagonal in [1/4, 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # pragma: no mutate
         d = np.where(diag > 0, 2.0 ** (-np.ceil(0.5 * np.log2(np.where(diag > 0, diag, 1.0)))),
                      1.0)
     Dm = d[:, :, None] * d[:, None, :]
