@@ -47,3 +47,14 @@ def example1() -> IntervalPlant:
 @pytest.fixture(scope="session")
 def example2() -> IntervalPlant:
     return paper_plant(2)
+
+
+@pytest.fixture(autouse=True)
+def _close_pyplot_figures():
+    """The plot functions make pyplot figures (as python-control's do): close them."""
+    yield
+    import sys
+
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close("all")

@@ -130,21 +130,31 @@ def test_layout_open_loop_only_and_vertex_limit():
         plot_eigenvalues(plant, open_loop=False)
 
 
-def test_uses_given_axes_and_never_pyplot(monkeypatch, tmp_path):
+def test_uses_given_axes_and_never_shows(monkeypatch, tmp_path):
     import matplotlib.pyplot as plt
+
+    from folmi.plotting import detached_figures
 
     def no_show(*a, **k):
         raise AssertionError("show() called")
 
     monkeypatch.setattr(plt, "show", no_show)
-    before = plt.get_fignums()
+    plt.close("all")
     fig = Figure()
     ax = fig.add_subplot()
     plant = small_plant(0.9)
     res = plot_eigenvalues(plant, ctrl1(), ax=ax, samples=3)
-    assert res.ax is ax
+    assert res.ax is ax and plt.get_fignums() == []  # the given axes: pyplot untouched
+    with detached_figures():  # batch use: nothing registered with pyplot
+        detached = plot_response(plant, ctrl1(), steps=50, t_final=2.0)
+    assert plt.get_fignums() == [] and detached.ax.figure is not None
     resp = plot_response(plant, ctrl1(), steps=50, t_final=2.0)
-    assert plt.get_fignums() == before  # nothing registered with pyplot
+    # a new figure is pyplot's current one (as python-control's plots): plt.savefig and
+    # Jupyter see it
+    assert plt.get_fignums() == [resp.ax.figure.number] and plt.gcf() is resp.ax.figure
+    plt.savefig(tmp_path / "current.png", dpi=20)
+    assert (tmp_path / "current.png").read_bytes().startswith(b"\x89PNG")
+    (tmp_path / "current.png").unlink()
     for suffix, magic in ((".png", b"\x89PNG"), (".svg", b"<?xml"), (".pdf", b"%PDF")):
         path = tmp_path / f"fig{suffix}"
         save_figure(resp.ax.figure, path, dpi=40)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import jsonschema
 import pytest
@@ -72,3 +73,32 @@ def test_d19_verify_and_margin_accept_python_control_controllers():
     assert m.critical_member is None or m.upper >= m.lower
     with pytest.raises(TypeError, match="StateSpace"):
         folmi.verify(p, "k.toml")
+
+
+def test_every_public_name_has_an_api_page():
+    """D15: each name exported by ``folmi`` is documented: its defining module has a page
+    in docs/api (``.. automodule::``), listed in the index, and the object a docstring."""
+    import importlib
+    import inspect
+    import re
+
+    import folmi
+
+    api = Path(__file__).resolve().parent.parent / "docs" / "api"
+    index = (api / "index.rst").read_text()
+    pages = {}
+    for rst in api.glob("*.rst"):
+        for mod in re.findall(r"^\.\. automodule:: (\S+)", rst.read_text(), re.M):
+            pages[mod] = rst.stem
+    missing = []
+    for name in folmi.__all__:
+        if name == "__version__":
+            continue
+        obj = getattr(folmi, name)
+        mod = obj.__name__ if inspect.ismodule(obj) else obj.__module__
+        page = pages.get(mod) or next(  # or a documented package that re-exports it
+            (p for m, p in pages.items() if name in getattr(importlib.import_module(m),
+                                                             "__all__", ())), None)
+        if page is None or not re.search(rf"^\s+{page}$", index, re.M) or not obj.__doc__:
+            missing.append(f"{name} ({mod})")
+    assert not missing, missing

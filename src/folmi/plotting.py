@@ -1,13 +1,17 @@
 """Figures: eigenvalues of the interval family against the Matignon boundary, and closed-loop
 time responses (the paper's Figures 1-4).
 
-Every function draws on the matplotlib ``Axes`` it is given (or on a new one), returns the
-artists it drew, and never calls ``show()``; only matplotlib's object API is used, so the
-functions work headless (Agg) and do not touch pyplot's global state.
+Every function draws on the matplotlib ``Axes`` it is given, or on a new figure, and returns
+the artists it drew; none calls ``show()``.  New figures are made through pyplot, as
+python-control's plots are: ``plt.savefig``, ``plt.gcf()`` and Jupyter see them.  Inside
+:func:`detached_figures` (the command line and the report use it) they are plain
+``Figure`` objects that pyplot never holds, for batch work in any backend.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,6 +43,8 @@ __all__ = [
     "plot_eigenvalues",
     "plot_response",
     "new_axes",
+    "new_figure",
+    "detached_figures",
     "FIGURE_FORMATS",
     "save_figure",
 ]
@@ -70,10 +76,33 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: float = 150) -> None:
     write_bytes_atomic(p, buf.getvalue())
 
 
+_DETACHED = contextvars.ContextVar("folmi_detached_figures", default=False)
+
+
+@contextlib.contextmanager
+def detached_figures():
+    """Within this block, new figures are pyplot-free ``Figure`` objects (nothing to close,
+    nothing shown; for scripts that save many figures)."""
+    token = _DETACHED.set(True)
+    try:
+        yield
+    finally:
+        _DETACHED.reset(token)
+
+
+def new_figure(figsize: tuple[float, float] = (6.4, 6.0)) -> Figure:
+    """A new figure (inches), constrained layout: a pyplot figure (the current one, shown
+    by Jupyter; never ``show()``-n here), or a detached one inside :func:`detached_figures`."""
+    if _DETACHED.get():
+        return Figure(figsize=figsize, layout="constrained")
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=figsize, layout="constrained")
+
+
 def new_axes(figsize: tuple[float, float] = (6.4, 6.0)) -> Axes:
-    """One Axes on a new pyplot-free Figure (safe in any backend, including none)."""
-    fig = Figure(figsize=figsize, layout="constrained")
-    return fig.add_subplot()
+    """One Axes on a :func:`new_figure`."""
+    return new_figure(figsize).add_subplot()
 
 
 @dataclass
@@ -363,7 +392,7 @@ def plot_response(
     m, l = plant.m, plant.l
     if ax is None:
         rows = m + 1 + (states is not None)
-        fig = Figure(figsize=(7.0, 2.0 + 1.6 * rows), layout="constrained")
+        fig = new_figure((7.0, 2.0 + 1.6 * rows))
         axes = list(np.atleast_1d(fig.subplots(rows, 1, sharex=True)))
     else:
         axes = [ax]
@@ -533,7 +562,7 @@ def plot_bode(
                                             vertex_limit=vertex_limit)
         Hf = HH[:, i, j]
     if axes is None:
-        fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+        fig = new_figure((7.0, 7.0))
         ax_m, ax_p = fig.subplots(2, 1, sharex=True)
     else:
         ax_m, ax_p = axes
@@ -666,7 +695,7 @@ def plot_realized_response(
         raise ValueError(f"{len(labels)} labels for {len(realizations)} realisations")
     x0 = np.ones(plant.n) if x0 is None else np.asarray(x0, dtype=float)
     if axes is None:
-        fig = Figure(figsize=(7.5, 7.0), layout="constrained")
+        fig = new_figure((7.5, 7.0))
         ax_x, ax_d = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
     else:
         ax_x, ax_d = axes

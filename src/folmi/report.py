@@ -612,8 +612,9 @@ def reproduce(
                     e.file = write_json(f"example-{n}-{source}-nc{nc}.json",
                                         _envelope(plant, pd.plant_path, **d))
                 entries[source].append(e)
-        figures = _figures(plotting, ex, plant, entries, out, figure_samples, steps, dpi,
-                           samples, seed, vertex_limit, best, say)
+        with plotting.detached_figures():  # saved, then dropped: pyplot never holds them
+            figures = _figures(plotting, ex, plant, entries, out, figure_samples, steps, dpi,
+                               samples, seed, vertex_limit, best, say)
         files += [f.path for f in figures]
         all_entries[e_open.key] = e_open
         for es in entries.values():

@@ -938,10 +938,12 @@ def plot_sweep(
     two swept inputs, one panel per order (and per other varying input).
 
     The margin shown is the worst margin (design, verify) or ``lower–upper`` (margin).
-    Returns a matplotlib Figure (object API; pyplot is not used).
+    Returns a matplotlib Figure (:func:`folmi.plotting.new_figure`: a pyplot figure, or a
+    detached one inside :func:`folmi.plotting.detached_figures`).
     """
-    from matplotlib.figure import Figure
     from matplotlib.patches import Patch, Rectangle
+
+    from .plotting import new_figure
 
     df = read_results(results) if isinstance(results, (str, os.PathLike)) else results
     if len(df) == 0:
@@ -960,7 +962,7 @@ def plot_sweep(
     nrows = math.ceil(len(groups) / ncols)
     cw, ch = max(3.6, 0.62 * len(xs) + 1.2), max(2.2, 0.5 * len(ys) + 1.2)
     label_w = 0.07 * max(len(t) for n in ys for t in names[n].split("\n")) + 0.8
-    fig = Figure(figsize=(cw * ncols + label_w, ch * nrows + 1.0), layout="constrained")
+    fig = new_figure((cw * ncols + label_w, ch * nrows + 1.0))
     axes = fig.subplots(nrows, ncols, sharey=True, squeeze=False)
     annotate = len(xs) * len(ys) <= 160
     fontsize = 8 if len(xs) <= 8 else 6.5

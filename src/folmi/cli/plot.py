@@ -65,7 +65,7 @@ def register(sub) -> None:
                    help=f"include the vertices up to this many (default {DEFAULT_VERTEX_LIMIT})")
     e.add_argument("--no-open-loop", action="store_true",
                    help="closed-loop eigenvalues only (needs a controller)")
-    e.set_defaults(func=run_eigenvalues)
+    e.set_defaults(func=detached(run_eigenvalues))
 
     r = what.add_parser("response", help="closed-loop outputs and inputs (Fig. 2, 4)",
                         description="One panel per output y_i and one for the control inputs "
@@ -90,7 +90,7 @@ def register(sub) -> None:
     r.add_argument("--labels", help="legend names of the controllers, comma-separated")
     r.add_argument("--samples", type=samples_int, default=2000,
                    help="random members searched for --member worst (default 2000)")
-    r.set_defaults(func=run_response)
+    r.set_defaults(func=detached(run_response))
 
     b = what.add_parser("bode", help="Bode plot of the loop: nominal, family envelope, margins")
     b.add_argument("plant", help="plant file (.toml or .json)")
@@ -109,10 +109,22 @@ def register(sub) -> None:
                    help="points per decade (default 60)")
     b.add_argument("--vertex-limit", type=search_vertex_int, default=4096,
                    help="largest number of vertices for --members vertices (default 4096)")
-    b.set_defaults(func=run_bode, samples=0)
+    b.set_defaults(func=detached(run_bode), samples=0)
 
     from .sweep import register_plot  # folmi plot sweep: the robustness map of folmi sweep
     register_plot(what)
+
+
+def detached(run):
+    """``run`` with :func:`folmi.plotting.detached_figures` (the CLI saves, never shows)."""
+    def wrapped(args) -> int:
+        from ..plotting import detached_figures
+
+        with detached_figures():
+            return run(args)
+
+    wrapped.__name__ = run.__name__
+    return wrapped
 
 
 def _check_common(args) -> None:

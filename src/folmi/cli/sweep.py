@@ -172,6 +172,8 @@ def run(args) -> int:
 # --- folmi plot sweep -------------------------------------------------------------------------
 
 def register_plot(what) -> None:
+    from .plot import detached
+
     """Add ``folmi plot sweep`` to the subcommands of ``folmi plot``."""
     s = what.add_parser("sweep", help="robustness map of a sweep: verdict and margin over two "
                                       "swept inputs, one panel per order")
@@ -184,7 +186,7 @@ def register_plot(what) -> None:
     s.add_argument("--title", help="figure title")
     s.add_argument("--dpi", type=dpi_float, default=150,
                    help="resolution of PNG files (default 150)")
-    s.set_defaults(func=run_plot)
+    s.set_defaults(func=detached(run_plot))
 
 
 def run_plot(args) -> int:
