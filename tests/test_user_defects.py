@@ -7,7 +7,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
-from conftest import SMALL_PLANT
+from conftest import EXAMPLES, SMALL_PLANT
 
 import folmi
 from folmi.cli import main
@@ -102,3 +102,16 @@ def test_every_public_name_has_an_api_page():
         if page is None or not re.search(rf"^\s+{page}$", index, re.M) or not obj.__doc__:
             missing.append(f"{name} ({mod})")
     assert not missing, missing
+
+
+def test_iterative_design_never_returns_worse_than_initial():
+    """D11: with no LMI certificate found, the iterations' best iterate (by the LMI's t)
+    was returned even when its worst margin was below the user's ``initial`` controller's
+    (Example 2, n_c = 1, the paper's controller: -0.0442 against -0.0388 rad at the
+    vertices before the fix)."""
+    plant = folmi.load_plant(EXAMPLES / "paper-example-2.toml")
+    k0 = folmi.load_controller(EXAMPLES / "paper-table-2-nc1.toml", plant)
+    v0 = folmi.verify(plant, k0, samples=0, budget=0)
+    r = folmi.design(plant, 1, method="iterative", initial=k0, samples=0, max_iter=3,
+                     time_limit=6, homotopy=False, search=False)
+    assert r.verification.worst_vertex_margin >= v0.worst_vertex_margin - 1e-12

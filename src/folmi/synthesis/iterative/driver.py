@@ -10,6 +10,7 @@ import numpy as np
 from ...defaults import CERTIFY_T, ITERATIVE_TIME_LIMIT, KAPPA, SEARCH_BOUND
 from ...lmi import check_solver, min_eig, positivity_matrix
 from ...models import Controller, IntervalPlant
+from ...stability import matignon_margins
 from ..common import finish_controller, resolve, shifted_plant, validate_order
 from ..options import DesignOptions
 from ..registry import get_method, register
@@ -30,6 +31,26 @@ def _as_list(initial) -> list[Controller]:
             c is None or isinstance(c, Controller) for c in initial):
         raise TypeError("initial must be a Controller or a sequence of Controllers")
     return [c for c in initial if c is not None]
+
+
+def _worst_margin(c: Controller, members, alpha: float) -> float:
+    """Smallest Matignon margin (rad) of the loop with ``c`` over the search members."""
+    return float(matignon_margins(members.closed_loop(c.matrix()), alpha).min())
+
+
+def _no_worse(ctrl: Controller, given: list[Controller], order: int, dp, members,
+              warnings_: list[str], start_name: str) -> tuple[Controller, str]:
+    """``ctrl``, or the best of the user's ``initial`` controllers (padded to ``order``) if
+    its worst margin over the search members is at least as large (D11)."""
+    padded = [c.padded(order, default_pole(dp)) for c in given]
+    worst = [_worst_margin(c, members, dp.alpha) for c in padded]
+    i = int(np.argmax(worst))
+    mine = _worst_margin(ctrl, members, dp.alpha)
+    if not worst[i] >= mine:
+        return ctrl, start_name
+    warnings_.append(f"the iterations found no controller better than the initial one (worst "
+                     f"sampled margin {mine:.4g} rad against {worst[i]:.4g}): it is returned")
+    return padded[i], "initial"
 
 
 @register("iterative")
@@ -61,6 +82,7 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     bound = float(gain_bound) if gain_bound is not None else SEARCH_BOUND
     say = opts.say
     starts = _as_list(opts.initial)
+    given = list(starts)
     for c in starts:
         c.check_fits(plant)
         if c.order > order:
@@ -131,6 +153,11 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
         warnings_.append(f"no common Lyapunov matrix found (best t = {tbest:.3e}); the "
                          "returned controller is the best iterate, not certified by the LMI")
     ctrl = Controller.from_matrix(Kbest, dp.l, dp.m)
+    if tbest <= CERTIFY_T and given:  # not certified: never worse than what the user gave
+        ctrl, start_name = _no_worse(ctrl, given, order, dp, search_mem, warnings_, start_name)
+        Kbest = ctrl.matrix()
+        if start_name == "initial":
+            Xbest, tbest = None, -np.inf
     result = DesignResult(
         method="iterative", order=order, status="infeasible", controller=ctrl, solver=solver,
         solver_status=status, margin=CERTIFY_T, normalisation=f"I <= X <= {KAPPA:g} I",
