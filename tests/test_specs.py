@@ -119,3 +119,25 @@ def test_options_are_validated():
         with pytest.raises(ValueError, match=next(iter(bad))):
             folmi.design(scalar(), 0, method="paper", **bad)
     assert set(METHODS) >= set(ALL)
+
+
+def test_objectives_warn_about_unbounded_gains():
+    """D10: a margin or decay objective without a gain bound says when it traded a large
+    gain for the objective (and names the option), and stays quiet otherwise."""
+    from folmi.synthesis.objectives import _warn_large_gain
+    from folmi.synthesis.result import DesignResult
+
+    def result(k: float) -> DesignResult:
+        return DesignResult(method="vertex", order=0, status="feasible",
+                            controller=folmi.Controller.static([[k]]), solver="CLARABEL")
+
+    for objective in ("margin", "decay"):
+        opts = folmi.DesignOptions(objective=objective)
+        big = result(-8.5e4)
+        _warn_large_gain(big, result(-3.0), opts)
+        assert any("8.5e+04" in w and "gain_bound" in w for w in big.warnings), big.warnings
+        for out, first, o in ((result(-25.0), result(-3.0), opts),  # below 100
+                              (result(-900.0), result(-300.0), opts),  # 3x the first's
+                              (result(-8.5e4), result(-3.0), opts.with_(gain_bound=1e5))):
+            _warn_large_gain(out, first, o)
+            assert out.warnings == []

@@ -52,6 +52,7 @@ MAX_GAIN_BOUND = 1e12  # --gain-bound (Clarabel panics on the LMI of a bound nea
 MAX_LMI_MARGIN = 1e12  # --margin
 MAX_STEPS = 10**6  # time steps of a response
 BAND_MIN, BAND_MAX = 1e-12, 1e12  # --omega, --band (rad per time unit)
+LARGE_GAIN, LARGE_GAIN_FACTOR = 100.0, 10.0  # objectives: warn above both (x first's)
 MIN_DPI = 10.0  # resolution of PNG figures: a 6.4-inch figure has at least 64 pixels
 MAX_DPI = 1200.0
 MAX_FIGURE_SAMPLES = 10**5  # random members drawn in a figure

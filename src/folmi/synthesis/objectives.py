@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from ..defaults import LARGE_GAIN, LARGE_GAIN_FACTOR
 from ..models import IntervalPlant
 from ..stability import Verdict
 from ..uncertainty import scale_box
@@ -81,10 +82,24 @@ def optimise(plant: IntervalPlant, order: int, func, opts: DesignOptions,
         out = best["r"]
         out.details["objective_result"] = {"name": "gain",
                                            "value": out.controller.gain_norm()}
+    _warn_large_gain(out, first, opts)
     best_value = out.details["objective_result"]["value"]
     out.warn(f"objective {opts.objective}: best value {best_value:.4g} "
              f"within {opts.objective_budget:g} s")
     return out
+
+
+def _warn_large_gain(out: DesignResult, first: DesignResult, opts: DesignOptions) -> None:
+    """D10: a margin or decay objective without a gain bound may trade any gain for it."""
+    if opts.gain_bound is not None or opts.objective == "gain" or out.controller is None:
+        return
+    g, g0 = out.controller.gain_norm(), first.controller.gain_norm()
+    if g > max(LARGE_GAIN_FACTOR * g0, LARGE_GAIN):
+        out.warn(f"objective {opts.objective}: the controller's gain norm is {g:.4g}, "
+                 f"{g / max(g0, 1e-300):.3g} times the first certified controller's "
+                 f"({g0:.4g}); such gains amplify noise and saturate actuators: bound the "
+                 "search with gain_bound (--gain-bound), e.g. "
+                 f"{max(LARGE_GAIN_FACTOR * g0, 1):.3g}")
 
 
 def _on_box(run: Run, plant: IntervalPlant, rho: float, opts: DesignOptions) -> DesignResult:
