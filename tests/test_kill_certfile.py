@@ -275,6 +275,15 @@ def test_tree_depth_limit():
     e = refused(tfile(chain(201), "zero-exclusion"), "tree" + ".low" * 201)
     assert "200" in e.problem
 
+    def hchain(depth):
+        node = {"zero_exclusion": 0}
+        for _ in range(depth):
+            node = split(high=node)
+        return node
+
+    assert parse(tfile(hchain(200), "zero-exclusion"))["tree"]["entry"] == 0
+    refused(tfile(hchain(201), "zero-exclusion"), "tree" + ".high" * 200 + ".low")
+
 
 def test_parse_defaults():
     d = parse(vfile())
@@ -347,6 +356,9 @@ def test_complex_x_is_refused_for_lemma_3():
     with pytest.raises(InputError) as exc:
         check(p, KZ, parse({"format": FORMAT, "kind": "vertex-lmi", "X": Xc}))
     assert exc.value.key == "X.imag" and exc.value.source == "certificate"
+    with pytest.raises(InputError):  # from α = 1 on
+        check(rotation(1.0, alpha=1.0), KZ, parse({"format": FORMAT, "kind": "vertex-lmi",
+                                                   "X": Xc}))
     with pytest.raises(InputError):  # in a leaf of a tree as well
         check(p, KZ, parse(tfile(split(low={"X": Xc}, high={"X": xd(np.eye(2))}))))
     with pytest.raises(InputError):
@@ -366,6 +378,7 @@ def test_partition_needs_each_leaf_on_its_own_sub_box():
     Id, D = xd(np.eye(2)), xd(np.diag([3.0, 1.0]))
     r = check(p, KZ, parse(tfile(split(0, 1.5, {"X": Id}, {"X": D}))))
     assert r.holds and r.checked == 2 and r.failed == 0 and 0 < r.bound < 1e-10
+    assert r.note == ""
     r = check(p, KZ, parse(tfile(split(0, 1.5, {"X": D}, {"X": Id}))))
     assert not r.holds and r.failed == 1 and r.checked == 2
     assert r.note == "1 of 2 sub-boxes not proved"
@@ -423,10 +436,33 @@ def test_zero_exclusion_needs_a_stable_member():
 
     assert zero_exclusion(p, K0).holds
     r = check(p, K0, parse(tfile({"zero_exclusion": 0}, "zero-exclusion")))
-    assert not r.holds and r.bound == np.inf and (r.failed, r.checked) == (1, 1)
-    assert "not proved stable" in r.note
+    assert r.holds is False and r.bound == np.inf and (r.failed, r.checked) == (1, 1)
+    assert r.note.startswith("the member at the lower bounds is not proved stable")
     # a partition-lmi file of an unstable box fails its leaves
     assert not check(p, K0, parse(tfile({"X": xd([[1.0]])}))).holds
+
+
+def test_zero_exclusion_needs_a_stable_member_with_the_decay():
+    """a − b + σ ∈ [1, 2.5] for σ = 4: every member is unstable in the shifted region and
+    none reaches its boundary; without σ the member at the lower bounds is stable."""
+    p = scalar()
+    from folmi.valueset import zero_exclusion
+
+    assert zero_exclusion(p, K0, 4.0).holds
+    r = check(p, K0, parse(tfile({"zero_exclusion": 0}, "zero-exclusion",
+                                  region={"decay": 4.0})))
+    assert r.holds is False and "not proved stable" in r.note
+
+
+def test_a_certificate_without_region_claims_no_margin_and_no_decay():
+    """Eigenvalues −1 ± 5i: |arg λ| = π − atan 5 ≈ 1.768 > π/4 (α = 0.5), but not > π/4 + 1;
+    and −0.5 + σ is stable only for σ < 0.5."""
+    X = np.eye(2)
+    assert check(rotation(5.0), KZ, {"kind": "vertex-lmi", "X": X}).holds
+    assert not check(rotation(5.0), KZ, {"kind": "vertex-lmi", "X": X, "region": (1.0, 0.0)}).holds
+    p = scalar(a=(0.0, 0.25), b=(0.75, 1.0))  # a − b ∈ [−1, −0.5]
+    assert check(p, K0, {"kind": "vertex-lmi", "X": np.eye(1)}).holds
+    assert not check(p, K0, {"kind": "vertex-lmi", "X": np.eye(1), "region": (0.0, 1.0)}).holds
 
 
 def test_zero_exclusion_leaves_fail_on_a_box_that_crosses():

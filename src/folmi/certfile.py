@@ -191,8 +191,8 @@ def _parse_tree(node: Any, src: str, key: str, depth: int, leaf: str = "X") -> d
                              "(frequency intervals; informative)")
         return {"zero_exclusion": n}
     if "entry" not in node:
+        # pragma: no mutate block (the error message, and ``other`` only words it)
         other = next((k for k in ("X", "zero_exclusion") if k in node and k != leaf), None)
-        # pragma: no mutate block (an error message)
         raise InputError(src, key, f"expected a leaf {{{leaf}}} or a split {{entry, at, low, "
                          "high}" + (f" (a {{{other}}} leaf belongs to another kind)"
                                     if other else ""))
