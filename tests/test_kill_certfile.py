@@ -216,6 +216,22 @@ def test_malformed_files_are_refused_with_the_key(data, key):
 
 
 def test_messages_name_the_problem():
+    with pytest.raises(InputError) as exc:
+        parse([])
+    assert exc.value.source == "<certificate>" and exc.value.key == ""
+    for lam in (1.0, {"a": 1.0}, "ab"):
+        e = refused({"format": FORMAT, "kind": "norm-bound-lmi", "X": {"real": [[1.0]]},
+                     "multiplier": lam}, "multiplier")
+        assert e.problem == "expected a non-empty list of numbers"
+    e = refused(vfile(region={"decay": -0.5}), "region.decay")
+    assert e.problem == "must be >= 0, got -0.5"
+    e = refused(vfile(region={"stability_margin": "a"}), "region.stability_margin")
+    assert e.problem.startswith("must be a real number")
+    e = refused(vfile(alpha=2.5), "alpha")
+    assert e.problem.startswith("must satisfy 0 < alpha < 2")
+    refused(tfile({"zero_exclusion": 0}, "zero-exclusion", alpha=3.0), "alpha")
+    refused(tfile({"zero_exclusion": 0}, "zero-exclusion", region={"decay": -1.0}),
+            "region.decay")
     e = refused({"format": FORMAT, "kind": "vertex-lmi", "X": {"real": [[1.0, 2.0]]}}, "X.real")
     assert "square" in e.problem
     e = refused({"format": FORMAT, "kind": "vertex-lmi",
