@@ -242,3 +242,50 @@ def test_sweep_results_with_bad_input_cells_are_refused(tmp_path, files, capsys,
             problem)
     refused(["plot", "sweep", out, "-o", tmp_path / "m.png"], capsys, "s.csv", problem)
     assert out.read_bytes() == before
+
+
+# --- every option range checked, every loop bounded ------------------------------------
+
+@pytest.mark.parametrize("kwargs, where", [
+    ({"recheck": "x"}, "recheck"),
+    ({"recheck": {"samples": -1}}, "recheck"),
+    ({"recheck": {"vertex_limit": 4}}, "recheck"),
+    ({"options": {"bogus": 1}}, "bogus"),
+    ({"options": "x"}, "options"),
+    ({"samples": 10**12}, "--samples"),
+    ({"vertex_limit": 2**40}, "--vertex-limit"),
+    ({"scale": "0:1:100000000"}, "--scale"),
+    ({"scale": [float(i) for i in range(400)], "orders": "0-1", "alpha": "0.1:1.9:200"},
+     "grid has 160,000 points"),
+])
+def test_sweep_api_refuses_bad_arguments_up_front(files, kwargs, where):
+    pytest.importorskip("dask.distributed")
+    import folmi
+    from folmi.io import InputError
+
+    p, _, _ = files
+    with pytest.raises(InputError, match=where):
+        folmi.sweep([str(p)], **kwargs)
+
+
+def test_sweep_api_refuses_a_client_that_is_not_one(files):
+    pytest.importorskip("dask.distributed")
+    import folmi
+
+    with pytest.raises(TypeError, match="client must be"):
+        folmi.sweep([str(files[0])], client="x")
+
+
+def test_decay_is_bounded_everywhere(files, capsys):
+    """--decay 1e308 once made margin run on for minutes: σ <= 1e12 everywhere."""
+    import folmi
+
+    p, k, _ = files
+    refused(["margin", p, k, "--decay", "1e308"], capsys, "--decay")
+    refused(["verify", p, k, "--decay", "1e13"], capsys, "--decay")
+    plant, ctrl = folmi.load_plant(p), folmi.load_controller(k)
+    for call in (lambda: folmi.verify(plant, ctrl, decay=1e308),
+                 lambda: folmi.robust_margin(plant, ctrl, decay=1e308),
+                 lambda: folmi.design(plant, 0, decay=1e308)):
+        with pytest.raises(ValueError, match="decay"):
+            call()

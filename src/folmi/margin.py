@@ -24,7 +24,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from . import validate
+from . import defaults, validate
 from .defaults import SEARCH_VERTEX_LIMIT, SOLVER
 from .models import (
     Controller,
@@ -593,7 +593,7 @@ def robust_margin(
                          f"more than vertex_limit = {vertex_limit}")
     say = progress or (lambda _m: None)
     deadline = t0 + budget
-    decay = validate.real(decay, "decay", 0)
+    decay = validate.real(decay, "decay", 0, defaults.MAX_DECAY)
     validate.loop_magnitude(plant, controller)
     plant = plant.with_stability_margin(
         validate.real(stability_margin, "stability_margin", 0))  # exact (α, δ) kept

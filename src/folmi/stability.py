@@ -14,7 +14,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from . import validate
+from . import defaults, validate
 from .certificates import Certificate, norm_bound_certificate, vertex_certificate
 from .defaults import (
     BRANCH_BUDGET,
@@ -304,7 +304,7 @@ def verify(
     from .lmi import decay_rates
 
     delta = validate.real(stability_margin, "stability_margin", 0)
-    decay = validate.real(decay, "decay", 0)
+    decay = validate.real(decay, "decay", 0, defaults.MAX_DECAY)
     plant = plant.with_stability_margin(delta)  # exact (α, δ) kept for exact checks
     alpha, C = plant.alpha, plant.C
     shift = decay * np.eye(plant.n + controller.order)

@@ -31,7 +31,7 @@ from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
-from .defaults import SAMPLES, SEED, VERTEX_LIMIT
+from .defaults import MAX_SAMPLES, MAX_SWEEP_TASKS, MAX_VERTEX_LIMIT, SAMPLES, SEED, VERTEX_LIMIT
 from .io import InputError, load_controller, load_plant, to_jsonable, write_text_atomic
 from .models import Controller, IntervalPlant
 
@@ -105,6 +105,45 @@ def parse_orders(text: str, option: str = "--orders") -> list[int]:
     return _unique(out)
 
 
+def _check_options(task: str, options: Any, recheck: Any) -> None:
+    """``options`` are keyword arguments of the task's function; ``recheck`` a table of
+    ``samples`` and ``seed`` (InputError naming the argument otherwise)."""
+    import inspect
+
+    if options is not None:
+        if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+            raise InputError("options", "", f"must be a dict of keyword arguments, got "
+                             f"{type(options).__name__}")
+        if task == "design":
+            from .synthesis import DesignOptions
+
+            allowed = set(DesignOptions.__dataclass_fields__)
+        else:
+            from .margin import robust_margin
+            from .stability import verify
+
+            fn = robust_margin if task == "margin" else verify
+            allowed = set(inspect.signature(fn).parameters) - {"plant", "controller"}
+        allowed -= {"seed", "vertex_limit", "progress"} | (  # the sweep's own
+            set() if task == "margin" else {"samples"})
+        bad = sorted(set(options) - allowed)
+        if bad:
+            raise InputError("options", bad[0], f"not an option of the {task} task (allowed: "
+                             f"{', '.join(sorted(allowed))})")
+    if recheck is not None:
+        if not isinstance(recheck, dict):
+            raise InputError("recheck", "", f"must be a dict such as {{'samples': 20000, "
+                             f"'seed': 1}}, got {type(recheck).__name__}")
+        for k, v in recheck.items():
+            high = {"samples": MAX_SAMPLES, "seed": 2**63 - 1}.get(k)
+            if high is None:
+                raise InputError("recheck", str(k), "unknown key (samples, seed)")
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or \
+                    not 0 <= v <= high:
+                raise InputError("recheck", k, f"must be an integer in [0, {high:,}], got "
+                                 f"{v!r}")
+
+
 def parse_values(text: str, option: str) -> list[float]:
     """'0.5:2:7' -> 7 evenly spaced values from 0.5 to 2; '1.2' -> [1.2]; 'a,b,...' -> each.
 
@@ -121,6 +160,9 @@ def parse_values(text: str, option: str) -> list[float]:
                 start, stop, count = float(bits[0]), float(bits[1]), int(bits[2])
                 if count < 1:
                     raise ValueError
+                if count > MAX_SWEEP_TASKS:
+                    raise InputError(option, "", f"COUNT {count:,} is above the largest "
+                                     f"sweep ({MAX_SWEEP_TASKS:,} grid points)")
                 values.extend(np.linspace(start, stop, count).tolist())
             else:
                 values.append(float(part))
@@ -279,10 +321,14 @@ def build_grid(
 
     if task not in TASKS:
         raise InputError("--task", "", f"unknown task {task!r}; available: {', '.join(TASKS)}")
-    for name, value, low in (("--samples", samples, 0), ("--seed", seed, 0),
-                             ("--vertex-limit", vertex_limit, 1)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise InputError(name, "", f"must be an integer >= {low}, got {value!r}")
+    for name, value, low, high in (("--samples", samples, 0, MAX_SAMPLES),
+                                   ("--seed", seed, 0, 2**63 - 1),
+                                   ("--vertex-limit", vertex_limit, 1, MAX_VERTEX_LIMIT)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                or not low <= value <= high:
+            raise InputError(name, "", f"must be an integer in [{low}, {high:,}], got "
+                             f"{value!r}")
+    _check_options(task, options, recheck)
     scales = _as_list(scale, lambda s: parse_values(s, "--scale"), False, "--scale")
     if not scales:
         raise InputError("--scale", "", "no value given")
@@ -328,6 +374,10 @@ def build_grid(
             except ValueError as exc:
                 raise InputError(ctrl_file or "--controller", "", f"does not fit plant "
                                  f"{src or p.name!r}: {exc}") from None
+    size = len(loaded) * len(order_list) * len(scales) * max(len(alphas), 1) * len(method_list)
+    if size > MAX_SWEEP_TASKS:
+        raise InputError("plants", "", f"the grid has {size:,} points (at most "
+                         f"{MAX_SWEEP_TASKS:,}): sweep fewer plants, orders, scalings or α")
     tasks: list[Task] = []
     seen: dict[tuple, str] = {}
     for p, src in loaded:
@@ -393,7 +443,7 @@ def _run(t: Task, row: dict) -> None:
             row["recheck_verdict"] = str(again.verdict)
     elif t.task == "verify":
         v = folmi.verify(plant, t.controller, samples=t.samples, seed=t.seed,
-                         vertex_limit=t.vertex_limit)
+                         vertex_limit=t.vertex_limit, **t.options)
         _verification_fields(row, v)
         row["controller"] = _controller_json(t.controller)
     else:  # margin
@@ -883,6 +933,10 @@ def sweep(
     folmi.io.InputError
         Bad options, files or output path, before any cluster is started or file written.
     """
+    if client is not None and not all(callable(getattr(client, a, None))
+                                      for a in ("submit", "cancel")):
+        raise TypeError(f"client must be a dask.distributed.Client, got "
+                        f"{type(client).__name__}")
     plan = prepare(plants, orders, scale, alpha, methods, task, controller, out, resume,
                    samples=samples, seed=seed, vertex_limit=vertex_limit, scheduler=scheduler,
                    workers=workers, options=options, recheck=recheck, progress=progress,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..defaults import MAX_GAIN_BOUND, MAX_LMI_MARGIN
+from ..defaults import MAX_DECAY, MAX_GAIN_BOUND, MAX_LMI_MARGIN
 from ..io import InputError, dump_controller_toml, load_plant
 from ..synthesis import METHODS, DesignResult, design
 from .common import (
@@ -52,7 +52,7 @@ def register(sub) -> None:
                    default=None, metavar="G",
                    help="bound on the controller's gain norm ‖[[D_C, C_C], [B_C, A_C]]‖₂ "
                         f"(at most {MAX_GAIN_BOUND:.0e})")
-    p.add_argument("--decay", type=float_option(0.0, 1e12), default=None, metavar="SIGMA",
+    p.add_argument("--decay", type=float_option(0.0, MAX_DECAY), default=None, metavar="SIGMA",
                    help="required decay rate σ >= 0: the eigenvalues of A_cl + σI satisfy "
                         "Matignon's condition on the whole family (every method)")
     p.add_argument("--objective", choices=["first", "margin", "decay", "gain"],

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE, SEARCH_VERTEX_LIMIT
+from ..defaults import MARGIN_BUDGET, MARGIN_TOLERANCE, MAX_DECAY, SEARCH_VERTEX_LIMIT
 from ..io import InputError, load_controller, load_plant
 from .common import (
     add_verify_options,
@@ -31,7 +31,7 @@ def register(sub) -> None:
                    help=f"time for the search (default {MARGIN_BUDGET:g} s)")
     p.add_argument("--stability-margin", type=float_option(), default=0.0, metavar="DELTA",
                    help="measure the margin of the region |arg λ| > απ/2 + δ")
-    p.add_argument("--decay", type=float_option(), default=0.0, metavar="SIGMA",
+    p.add_argument("--decay", type=float_option(0.0, MAX_DECAY), default=0.0, metavar="SIGMA",
                    help="measure the margin of the region shifted left by σ")
     add_verify_options(p)
     p.set_defaults(func=run)

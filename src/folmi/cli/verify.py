@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..defaults import BRANCH_BUDGET
+from ..defaults import BRANCH_BUDGET, MAX_DECAY
 from ..io import InputError, load_controller, load_plant
 from ..stability import verify
 from .common import (
@@ -29,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--stability-margin", type=float_option(0.0, 3.2, high_open=True),
                    default=0.0, metavar="DELTA",
                    help="verify |arg λ| > απ/2 + δ (radians) on the whole family")
-    p.add_argument("--decay", type=float_option(0.0, 1e12), default=0.0, metavar="SIGMA",
+    p.add_argument("--decay", type=float_option(0.0, MAX_DECAY), default=0.0, metavar="SIGMA",
                    help="verify that the eigenvalues of A_cl + σI satisfy Matignon's condition")
     p.add_argument("--budget", type=float_option(0.0, 1e6), default=BRANCH_BUDGET,
                    metavar="SECONDS", help="branch and bound when one common certificate "

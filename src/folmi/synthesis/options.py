@@ -74,8 +74,9 @@ class DesignOptions:
                              f"got {sm!r}")
         dc = self.decay
         if isinstance(dc, bool) or not isinstance(dc, int | float) or not math.isfinite(dc) \
-                or dc < 0:
-            raise ValueError(f"decay must be a finite number >= 0, got {dc!r}")
+                or not 0 <= dc <= defaults.MAX_DECAY:
+            raise ValueError(f"decay must be a finite number in [0, {defaults.MAX_DECAY:g}], "
+                             f"got {dc!r}")
         if self.objective not in ("first", "margin", "decay", "gain"):
             raise ValueError("objective must be 'first', 'margin', 'decay' or 'gain', got "
                              f"{self.objective!r}")
