@@ -115,3 +115,18 @@ def test_iterative_design_never_returns_worse_than_initial():
     r = folmi.design(plant, 1, method="iterative", initial=k0, samples=0, max_iter=3,
                      time_limit=6, homotopy=False, search=False)
     assert r.verification.worst_vertex_margin >= v0.worst_vertex_margin - 1e-12
+
+
+def test_non_minimal_controllers_are_reported_for_every_order(tmp_path, capsys):
+    """D18: with --orders, the 'not minimal' warning was printed once (the same text for
+    every order whose equivalent controller has order 0)."""
+    from folmi.cli import main
+
+    p = tmp_path / "p.toml"
+    p.write_text(SMALL_PLANT)
+    assert main(["design", str(p), "--orders", "1-2", "--quiet", "--samples", "20"]) == 0
+    out = capsys.readouterr().out
+    designs = out.split("LMI (auto, n_c = ")[1:]
+    reduced = [d for d in designs if "\n  reduced: an equivalent controller" in d]
+    assert len(reduced) == 2  # both designs are non-minimal (each reduces to order 0) ...
+    assert all("is not minimal" in d for d in reduced)  # ... and each says so

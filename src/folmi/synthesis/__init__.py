@@ -105,9 +105,9 @@ def _finish(plant, result: DesignResult, opts: DesignOptions) -> DesignResult:
             v = verify(plant, red, **_verify_kw(opts))
             if v.verdict == result.verdict:
                 result.reduced_controller = red
-                result.warn(f"the controller is not minimal: an equivalent controller of order "
-                            f"{red.order} has the same verdict ({v.verdict}); see "
-                            "reduced_controller")
+                result.warn(f"the controller of order {c.order} is not minimal: an "
+                            f"equivalent controller of order {red.order} has the same verdict "
+                            f"({v.verdict}); see reduced_controller")
     return result
 
 
