@@ -130,3 +130,27 @@ def test_non_minimal_controllers_are_reported_for_every_order(tmp_path, capsys):
     reduced = [d for d in designs if "\n  reduced: an equivalent controller" in d]
     assert len(reduced) == 2  # both designs are non-minimal (each reduces to order 0) ...
     assert all("is not minimal" in d for d in reduced)  # ... and each says so
+
+
+def test_shifted_margins_are_labelled_and_decay_rate_is_printed(tmp_path, capsys):
+    """D8/D9/D20: verify --decay printed margins of the shifted system with no label and
+    no slowest-mode / decay-rate line; the design's spec table did not say that an
+    objective's value is not a requested one."""
+    from conftest import SMALL_CONTROLLER
+
+    from folmi.cli import main
+
+    p, k = tmp_path / "p.toml", tmp_path / "k.toml"
+    p.write_text(SMALL_PLANT)
+    k.write_text(SMALL_CONTROLLER)
+    assert main(["verify", str(p), str(k), "--decay", "1", "--samples", "20", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "region verified: eigenvalues of A_cl + 1 I" in out
+    assert "slowest mode |lambda|" in out and "decay rate" in out
+    assert main(["verify", str(p), str(k), "--samples", "20", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "region verified" not in out and "slowest mode |lambda|" in out
+    main(["design", str(p), "--order", "0", "--objective", "decay", "--objective-budget", "3",
+          "--samples", "20", "--quiet"])
+    out = capsys.readouterr().out
+    assert "decay*" in out and "the value the decay objective reached" in out

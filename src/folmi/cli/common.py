@@ -433,6 +433,11 @@ def describe_plant(plant: IntervalPlant) -> str:
 
 
 def print_verification(v) -> None:
+    if v.decay or v.stability_margin:  # D8: say which region the margins measure
+        shifted = f"A_cl + {v.decay:g} I" if v.decay else "A_cl"
+        sector = f"απ/2 + {v.stability_margin:g}" if v.stability_margin else "απ/2"
+        print(f"  region verified: eigenvalues of {shifted} with |arg λ| > {sector}; the "
+              "margins below are distances to that region (rad)")
     print(f"  {'':<14}{'margin (rad)':>14}{'members':>10}")
     print(f"  {'nominal':<14}{fmt(v.nominal_margin):>14}{1:>10}")
     if v.vertices_checked:
@@ -479,6 +484,9 @@ def print_verification(v) -> None:
         mm = v.marginal
         print(f"  marginal member ({mm['member']}): an eigenvalue that rigorous enclosures "
               "cannot separate from the stability boundary")
+    if v.slowest_mode is not None:
+        print(f"  slowest mode |lambda| = {v.slowest_mode:.4g}; decay rate {v.decay_rate:.4g} "
+              "(of A_cl, sampled: the largest sigma every checked member allows)")
     if v.reason:
         print(f"  reason: {v.reason}")
     print(f"  verdict: {v.verdict.upper()}")

@@ -129,18 +129,21 @@ def print_result(r: DesignResult, shown: set | None = None) -> None:
               f"D_C = {format_matrix(red.D_C)}")
     if r.verification is not None:
         print_verification(r.verification)
-        v = r.verification
-        if v.slowest_mode is not None:
-            print(f"  slowest mode |lambda| = {v.slowest_mode:.4g}; decay rate "
-                  f"{v.decay_rate:.4g} (the largest sigma every checked member allows)")
     else:
         print("  verdict: no controller (exit 4)")
     if r.spec:
+        reached = (r.details.get("objective_result") or {}).get("name")
         print(f"  {'specification':<18}{'requested':>11}{'achieved':>11}  certified")
         for name, sp in r.spec.items():
             got = fmt(sp["achieved"], ".4g")
-            print(f"  {name:<18}{sp['requested']:>11.4g}{got:>11}  "
+            label = f"{name}*" if name == reached else name
+            print(f"  {label:<18}{sp['requested']:>11.4g}{got:>11}  "
                   f"{'yes' if sp['met'] else 'NO (exit 5)'}")
+        if reached in r.spec:
+            print(f"  * 'requested' is the value the {reached} objective reached and certified; "
+                  "'achieved' is sampled on the checked members")
+        elif any(n in r.spec for n in ("decay", "stability_margin")):
+            print("  'achieved' is sampled on the checked members; 'certified' is the proof")
 
 
 def print_table(results: list[DesignResult]) -> None:
