@@ -147,11 +147,36 @@ def hostile_examples(tmp_path_factory):
 def run_best(tmp_path_factory, hostile_examples):
     """Example 2 only, from the modified files, with the stand-in method as 'best'."""
     out = tmp_path_factory.mktemp("reproduce-best")
+    import folmi.plotting
+
+    saved = []  # (file name, y labels of every panel) of each figure written
+    save = folmi.plotting.save_figure
+
+    def record(fig, path, dpi=150):
+        saved.append((Path(path).name, [ax.get_ylabel() for ax in fig.axes]))
+        save(fig, path, dpi=dpi)
+
     with pytest.MonkeyPatch.context() as mp:
         mp.setitem(folmi.synthesis.METHODS, STAND_IN, stand_in)
+        mp.setattr(folmi.plotting, "save_figure", record)
         res = reproduce(out, examples_dir=hostile_examples, samples=50, figure_samples=5,
                         steps=50, dpi=30, examples=[2], best=STAND_IN)
+    res.saved_figures = saved
     return out, res
+
+
+def test_response_figures_show_outputs_and_inputs(run_best):
+    """D5: the captions say 'outputs y and inputs u'; the figures once drew y only.  D6:
+    the first paragraph names every certificate kind a verdict may rest on."""
+    out, res = run_best
+    intro = (out / "report.md").read_text(encoding="utf-8").split("## Summary")[0]
+    for kind in ("vertex LMI", "norm-bound LMI", "partition LMI", "zero exclusion"):
+        assert kind in intro, kind
+    responses = [(name, labels) for name, labels in res.saved_figures if "response" in name]
+    assert responses
+    for name, labels in responses:
+        assert any(lab.startswith("output") for lab in labels), (name, labels)
+        assert any(lab.startswith("input") for lab in labels), (name, labels)
 
 
 def load(out: Path) -> dict:

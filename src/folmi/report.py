@@ -696,14 +696,14 @@ def _figures(plotting: ModuleType, ex: PaperExample, plant: IntervalPlant,
             say(f"example {n}: figure {ex.response_figure} ({source}, {member})")
             rel = (f"figures/figure-{ex.response_figure}-example-{n}-response-{source}"
                    f"-{member}.png")
-            ax = plotting.new_axes((8.0, 5.0))
-            res = plotting.plot_response(plant, [e.controller for e in ctrls], ax=ax,
+            res = plotting.plot_response(plant, [e.controller for e in ctrls],  # y and u
                                          member=member, t_final=ex.t_final, steps=steps,
                                          samples=samples, seed=seed)
             where = ("nominal plant (A0, B0)" if member == "nominal"
                      else "worst member found by verification")
-            ax.set_title(f"Example {n}: {who} controllers, {where}", fontsize="medium")
-            plotting.save_figure(ax.figure, out / rel, dpi=dpi)
+            res.ax.figure.suptitle(f"Example {n}: {who} controllers, {where}",
+                                   fontsize="medium")
+            plotting.save_figure(res.ax.figure, out / rel, dpi=dpi)
             orders = ", ".join(str(e.order) for e in ctrls)
             detail = "; ".join(f"n_c = {e.order}: {m}"
                                for e, m in zip(ctrls, res.members, strict=True))
@@ -733,9 +733,13 @@ def _report_blocks(results: dict, papers: list[_Paper], entries: dict[str, Entry
         P("Verification: Matignon margin μ = min |arg λ| − απ/2 (radians, μ > 0 is stable) "
           f"at the nominal member, all vertices of the box (up to {s['vertex_limit']}) and "
           f"{s['samples']} uniform random members (seed {s['seed']}); ", strong("certified"),
-          " needs a common Lyapunov matrix at every vertex (vertex LMI, re-checked with numpy) "
-          "or the norm-bound LMI, ", strong("violated"), " means an unstable member was found "
-          "(a counterexample), ", strong("inconclusive"), f" neither. Solver: {s['solver']}."),
+          " is a proof re-checked with every rounding error bounded: a common Lyapunov "
+          "matrix at every vertex (vertex LMI), the norm-bound LMI when the vertices are too "
+          "many, one Lyapunov matrix per sub-box of a partition (partition LMI), or zero "
+          "exclusion (value sets: no eigenvalue crosses the stability boundary on any "
+          "sub-box, and one member is proved stable exactly); ", strong("violated"),
+          " means a member of the box was proved unstable in exact arithmetic (a "
+          "counterexample), ", strong("inconclusive"), f" neither. Solver: {s['solver']}."),
         Heading(2, "Summary"),
     ]
     srcs = ["table", "paper"] + (["best"] if best is not None else [])
