@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 
+import numpy as np
 import pytest
 from conftest import SMALL_CONTROLLER, SMALL_PLANT
 
@@ -289,3 +290,28 @@ def test_decay_is_bounded_everywhere(files, capsys):
                  lambda: folmi.design(plant, 0, decay=1e308)):
         with pytest.raises(ValueError, match="decay"):
             call()
+
+
+@pytest.mark.parametrize("call, error, word", [
+    (lambda f, c, p: f.closed_loop(np.eye(2), np.ones((2, 1)), np.ones((1, 2)), None),
+     TypeError, "controller"),
+    (lambda f, c, p: f.closed_loop(np.full((2, 2), np.nan), np.ones((2, 1)), np.ones((1, 2)), c),
+     ValueError, "A has a non-finite"),
+    (lambda f, c, p: f.closed_loop(np.eye(2), np.ones((3, 1)), np.ones((1, 2)), c),
+     ValueError, "B must have 2 rows"),
+    (lambda f, c, p: f.closed_loop(np.eye(2), np.ones((2, 2)), np.ones((1, 2)), c),
+     ValueError, "D_C"),
+    (lambda f, c, p: f.matignon_margin(np.ones((2, 3)), 0.5), ValueError, "square"),
+    (lambda f, c, p: f.matignon_margin(np.eye(2), 5), ValueError, "alpha"),
+    (lambda f, c, p: f.verify(f.load_plant(p), f.Controller.static([[-0.5]]), budget=-1),
+     ValueError, "budget"),
+    (lambda f, c, p: f.verify(f.load_plant(p), f.Controller.static([[-0.5]]),
+                           budget=float("nan")), ValueError, "budget"),
+])
+def test_public_functions_name_the_bad_argument(tmp_path, call, error, word):
+    import folmi
+
+    plant = tmp_path / "p.toml"
+    plant.write_text(SMALL_PLANT)
+    with pytest.raises(error, match=word):
+        call(folmi, folmi.Controller.static([[1.0]]), plant)

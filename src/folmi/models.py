@@ -783,8 +783,26 @@ def _minimal_part(A: np.ndarray, B: np.ndarray, C: np.ndarray, tol: float):
 
 
 def closed_loop(A, B, C, controller: Controller) -> np.ndarray:
-    """A_cl = [[A + B D_C C, B C_C], [B_C C, A_C]] (eq. 20), shape (N, N)."""
-    return closed_loop_batch(np.asarray(A)[None], np.asarray(B)[None], C, controller)[0]
+    """A_cl = [[A + B D_C C, B C_C], [B_C C, A_C]] (eq. 20), shape (N, N).
+
+    A (n, n), B (n, l), C (m, n): finite real matrices; ``controller`` a :class:`Controller`
+    whose D_C is (l, m).  TypeError / ValueError naming the argument otherwise.
+    """
+    if not isinstance(controller, Controller):
+        raise TypeError(f"controller must be a folmi Controller, got "
+                        f"{type(controller).__name__} (folmi.stability.as_controller converts "
+                        "python-control systems)")
+    A = validate.matrix(A, "A")
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    B = validate.matrix(B, "B", rows=n, allow_empty=True)
+    C = validate.matrix(C, "C", cols=n)
+    if controller.D_C.shape != (B.shape[1], C.shape[0]):
+        raise ValueError(f"controller D_C is {controller.D_C.shape[0]} x "
+                         f"{controller.D_C.shape[1]} but B and C need {B.shape[1]} x "
+                         f"{C.shape[0]}")
+    return closed_loop_batch(A[None], B[None], C, controller)[0]
 
 
 def closed_loop_batch(As: np.ndarray, Bs: np.ndarray, C, controller: Controller) -> np.ndarray:

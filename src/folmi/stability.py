@@ -62,7 +62,10 @@ def margins_of_eigenvalues(eig: np.ndarray, alpha: float) -> np.ndarray:
 
 def matignon_margin(A, alpha: float) -> float:
     """Matignon's margin μ(A, α) = min |arg λ(A)| − απ/2; the system is stable iff μ > 0."""
-    return float(matignon_margins(np.asarray(A, dtype=float)[None], alpha)[0])
+    A = validate.matrix(A, "A")
+    if A.shape[0] != A.shape[1]:
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    return float(matignon_margins(A[None], validate.alpha(alpha))[0])
 
 
 @dataclass
@@ -305,6 +308,7 @@ def verify(
 
     delta = validate.real(stability_margin, "stability_margin", 0)
     decay = validate.real(decay, "decay", 0, defaults.MAX_DECAY)
+    budget = validate.real(budget, "budget", 0)
     plant = plant.with_stability_margin(delta)  # exact (α, δ) kept for exact checks
     alpha, C = plant.alpha, plant.C
     shift = decay * np.eye(plant.n + controller.order)
