@@ -306,11 +306,11 @@ def test_rigorous_vertex_check_refuses_bad_x():
     for X, word in ((np.array([[1.0, 0.0]]), "square"), (np.array([[np.inf]]), "finite"),
                     (np.array([[1.0, 1j], [1j, 1.0]]), "Hermitian")):
         r = rigorous_vertex_check(p, K0, X)
-        assert not r.holds and r.note.startswith("X") and word in r.note
+        assert r.holds is False and r.note.startswith("X") and word in r.note
         assert (r.failed, r.checked, r.bound) == (4, 4, np.inf)
     r = rigorous_vertex_check(p, K0, np.array([[-1.0 + 0j]]))
-    assert not r.holds and r.note == "X is not proved positive definite"
-    assert (r.failed, r.checked) == (4, 4)
+    assert r.holds is False and r.note == "X is not proved positive definite"
+    assert (r.failed, r.checked) == (4, 4) and r.bound >= 0
     q2 = scalar(1.5)
     r = rigorous_vertex_check(q2, K0, np.array([[1.0 + 1j]]))
     assert not r.holds and "complex" in r.note
@@ -347,6 +347,9 @@ def test_rigorous_source_check_chunks_and_stops_on_x():
     assert ok.bound == ref.bound
     bad = rigorous_source_check(src, np.array([[np.nan]]), 0.5)
     assert not bad.holds and bad.note.startswith("X") and bad.checked == 1
+    rot = VertexSource(rotation(1.0, alpha=1.6), KZ)  # −1 ± i: stable iff α < 1.5
+    assert rigorous_source_check(rot, np.eye(2), 1.4).holds
+    assert not rigorous_source_check(rot, np.eye(2), 1.6).holds
     dec = rigorous_source_check(VertexSource(scalar(), K0, decay=1.75, chunk=2),
                                 np.eye(1, dtype=complex), 0.5)
     assert not dec.holds and dec.failed == 1
@@ -418,6 +421,23 @@ def test_exact_box_factors_of_a_subnormal_width():
         mid = q((lo + hi) / 2)
         need = max(q(hi) - mid, mid - q(lo))
         assert q(M[0, c]) ** 2 >= need > 0
+
+
+def test_exact_box_factors_of_narrow_entries_far_from_zero():
+    """Decimal bounds far from 0 with a narrow width: the bounds' own rounding radii (not
+    covered by the 8u slack on the half-width) must enter s² at both ends."""
+    lo = [["100.1", "-1000.3"], ["1000.1", "100.01"]]
+    hi = [["100.3", "-1000.1"], ["1000.2", "100.02"]]
+    A = IntervalMatrix.from_exact(lo, hi)
+    B = IntervalMatrix.from_exact([["-1000.3"], ["1234.5670001"]], [["-1000.1"], ["1234.5670002"]])
+    p = IntervalPlant(0.5, A, B, [[1.0, 0.0]])
+    _, M, _ = exact_box_factors(p, K0)
+    cols = [(A, i, j) for i, j in A.uncertain_indices] + [(B, i, j) for i, j in B.uncertain_indices]
+    assert M.shape == (2, 6)
+    for c, (box, i, j) in enumerate(cols):
+        mid = q((box.lower[i, j] + box.upper[i, j]) / 2)
+        need = max(box.qupper[i, j] - mid, mid - box.qlower[i, j])
+        assert q(M[i, c]) ** 2 >= need > 0, c
 
 
 def test_exact_box_factors_of_a_certain_plant():
@@ -521,17 +541,19 @@ def test_rigorous_norm_bound_refusals():
     ok = rigorous_norm_bound_check(p, K0, X, lam, 1.5)
     assert ok.holds and ok.note == "" and 0 < ok.bound < 1e-10
     r = rigorous_norm_bound_check(p, K0, np.array([[1.0, 2.0]]), lam, 1.5)
-    assert not r.holds and r.note.startswith("X") and (r.bound, r.failed, r.checked) == (
+    assert r.holds is False and r.note.startswith("X") and (r.bound, r.failed, r.checked) == (
         np.inf, 1, 1)
     for bad in (np.ones((2, 2)), np.array([1.0, np.nan, 1.0, 1.0]), np.array([np.inf] * 4)):
         r = rigorous_norm_bound_check(p, K0, X, bad, 1.5)
-        assert not r.holds and r.note == "multiplier is not a finite vector"
+        assert r.holds is False and r.note == "multiplier is not a finite vector"
         assert (r.bound, r.failed, r.checked) == (np.inf, 1, 1)
     r = rigorous_norm_bound_check(p, K0, -X, lam, 1.5)
-    assert not r.holds and r.note == "X is not proved positive definite" and r.failed == 1
+    assert r.holds is False and r.note == "X is not proved positive definite"
+    assert (r.failed, r.checked) == (1, 1) and r.bound >= 0
     for n_lam in (2, 3, 5):
         r = rigorous_norm_bound_check(p, K0, X, np.ones(n_lam), 1.5)
-        assert not r.holds and r.note == "multiplier has the wrong size" and r.bound == np.inf
+        assert r.holds is False and r.note == "multiplier has the wrong size"
+        assert (r.bound, r.failed, r.checked) == (np.inf, 1, 1)
     r = rigorous_norm_bound_check(scalar(0.5), K0, X.astype(complex), np.ones(2), 0.5)
     assert r.holds
     r = rigorous_norm_bound_check(scalar(0.5), K0, X.astype(complex), np.ones(4), 0.5)
@@ -545,6 +567,9 @@ def test_rigorous_norm_bound_decay_and_bound():
     """a − b ∈ [−3, −1.5] at α = 1.5 with σ: the norm bound is no better than the box."""
     p, X = scalar(1.5), np.eye(1)
     lam = np.ones(4)
+    near = scalar(1.5, a=(0.0, 0.25), b=(0.75, 1.0))  # a − b ∈ [−1, −0.5]: no decay by default
+    assert rigorous_norm_bound_check(near, K0, X, lam, 1.5).holds
+    assert not rigorous_norm_bound_check(near, K0, X, lam, 1.5, 1.0).holds
     assert rigorous_norm_bound_check(p, K0, X, lam, 1.5, decay=0.5).holds
     assert not rigorous_norm_bound_check(p, K0, X, lam, 1.5, decay=1.6).holds
     big = rigorous_norm_bound_check(p, K0, 1e8 * X, 1e8 * lam, 1.5)
@@ -636,3 +661,38 @@ def test_norm_bound_certificate():
     bad = norm_bound_certificate([[-0.5]], [[1.0]], [[1.0]], 1.5)  # a ∈ [−1.5, 0.5]
     assert not bad.holds and bad.note == "norm-bound LMI has no strictly feasible point"
 
+
+
+def test_solver_certificates_record_what_was_run(monkeypatch):
+    """The fields of a Certificate say what was solved: solver, status, rounds, vertices."""
+    c = lyapunov_test([[-1.0]], 0.5, "CLARABEL")
+    assert c.solver == "CLARABEL" and c.status == "optimal" and 0 < c.seconds < 60
+    As = -np.arange(1.0, 5.0)[:, None, None]
+    c = vertex_certificate(As, 0.5, "CLARABEL", initial=1, add=1, order=np.arange(4))
+    assert c.solver == "CLARABEL" and c.status == "optimal" and 0 < c.seconds < 60
+    assert c.min_eig_P > 0 and c.iterations >= 1
+    T = np.array([[[-1.0, 3.0], [0.0, -1.0]], [[-1.0, -3.0], [0.0, -1.0]],
+                  [[-1.0, 0.0], [0.0, -1.0]]])
+    c = vertex_certificate(T, 1.0, initial=1, add=1, order=np.array([2, 0, 1]), max_iter=1)
+    assert c.iterations == 1 and c.active_vertices == 2 and not c.holds  # one cut added
+    c = norm_bound_certificate([[-2.0]], [[1.0]], [[1.0]], 1.5, "CLARABEL")
+    assert c.solver == "CLARABEL" and c.status == "optimal" and 0 < c.seconds < 60
+    assert (c.iterations, c.active_vertices) == (1, 0)
+
+
+def test_norm_bound_certificate_never_trusts_a_failed_solve(monkeypatch):
+    """A solver that returns no point: nothing holds, no X, no multiplier."""
+    import folmi.certificates as certs
+
+    def failed(prob, solver):
+        return SimpleNamespace(status="solver_error")
+
+    monkeypatch.setattr(certs, "solve_problem", failed)
+    c = norm_bound_certificate([[-2.0]], [[1.0]], [[1.0]], 1.5)
+    assert c.holds is False and c.P is None and c.multiplier is None
+    assert c.max_eig == np.inf and c.min_eig_P == -np.inf and c.status == "solver_error"
+    assert c.note == "norm-bound LMI has no strictly feasible point"
+    c = vertex_certificate(-np.arange(1.0, 3.0)[:, None, None], 0.5)
+    assert c.holds is False and c.P is None and c.status == "solver_error"
+    c = lyapunov_test([[-1.0]], 0.5)
+    assert c.holds is False and c.P is None

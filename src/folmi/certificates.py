@@ -418,7 +418,9 @@ def exact_box_factors(plant, controller):
         rlo, rhi = X.bound_radii()
         unc = X.uncertain_mask
         with np.errstate(over="ignore"):
-            need = (np.maximum((X.upper + rhi) - mid, mid - (X.lower - rlo)) * (1 + 8 * U)
+            # the bounds' radii are added to the differences (each rounded with a relative
+            # error <= u), not to the bounds, where they would be lost to rounding
+            need = (np.maximum((X.upper - mid) + rhi, (mid - X.lower) + rlo) * (1 + 8 * U)
                     + ETA)
         mids.append(mid)
         rads.append(np.where(unc, 0.0, np.maximum(rlo, rhi)))
