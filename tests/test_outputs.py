@@ -315,3 +315,20 @@ def test_public_functions_name_the_bad_argument(tmp_path, call, error, word):
     plant.write_text(SMALL_PLANT)
     with pytest.raises(error, match=word):
         call(folmi, folmi.Controller.static([[1.0]]), plant)
+
+
+def test_plot_response_no_warnings_and_no_raw_escapes(tmp_path, files, capfd):
+    """--t-final 1e308 leaked numpy overflow warnings; an ESC in --labels reached the
+    figure (and matplotlib's missing-glyph warning on stderr) raw."""
+    p, k, _ = files
+    out = tmp_path / "r.png"
+    code = main(["plot", "response", str(p), str(k), "-o", str(out), "--steps", "20",
+                 "--labels", "a\x1b[31mred"])
+    err = capfd.readouterr().err
+    assert code == 0 and "\x1b" not in err and "Warning" not in err, err
+    try:
+        main(["plot", "response", str(p), str(k), "-o", str(out), "--t-final", "1e308"])
+    except SystemExit as exc:
+        assert exc.code == 2
+    err = capfd.readouterr().err
+    assert "--t-final" in err and "Warning" not in err and err.count("\n") == 1, err

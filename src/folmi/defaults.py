@@ -54,6 +54,7 @@ MAX_STEPS = 10**6  # time steps of a response
 BAND_MIN, BAND_MAX = 1e-12, 1e12  # --omega, --band (rad per time unit)
 LARGE_GAIN, LARGE_GAIN_FACTOR = 100.0, 10.0  # objectives: warn above both (x first's)
 MAX_SWEEP_TASKS = 100_000  # grid points of one sweep
+MAX_T_FINAL = 1e12  # --t-final (time units)
 MAX_DECAY = 1e12  # --decay sigma, per time unit (the region shifted left by sigma)
 MIN_DPI = 10.0  # resolution of PNG figures: a 6.4-inch figure has at least 64 pixels
 MAX_DPI = 1200.0

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..defaults import FIGURE_FORMATS
 from ..defaults import SEARCH_VERTEX_LIMIT as DEFAULT_VERTEX_LIMIT
+from ..errors import printable
 from ..io import InputError, load_controller, load_plant
 from .common import (
     check_outputs,
@@ -18,15 +19,16 @@ from .common import (
     figure_samples_int,
     frequency_band,
     int_option,
-    positive_float,
     samples_int,
     seed_int,
     steps_int,
+    t_final_float,
 )
 from .simulate import VECTOR_HELP
 from .simulate import parse_vector as _parse_vector
 
 search_vertex_int = int_option(1, DEFAULT_VERTEX_LIMIT)
+MAX_LABEL = 80  # characters of a legend name
 
 
 def _add_output_options(p: argparse.ArgumentParser) -> None:
@@ -78,7 +80,7 @@ def register(sub) -> None:
                    help="nominal | vertex:I | worst | sample:SEED, as in folmi simulate "
                         "(default nominal); worst is the member with the smallest Matignon "
                         "margin found by verification, per controller")
-    r.add_argument("--t-final", type=positive_float, default=10.0, help="end time (default 10)")
+    r.add_argument("--t-final", type=t_final_float, default=10.0, help="end time (default 10)")
     r.add_argument("--steps", type=steps_int, default=2000, help="time steps (default 2000)")
     r.add_argument("--x0", metavar="V", help="initial plant state (default all ones; "
                    f"controller states start at 0); {VECTOR_HELP}")
@@ -206,9 +208,9 @@ def run_response(args) -> int:
                          f"(alpha = {plant.alpha:g})")
     labels = None  # n_c = k, or the file names when two controllers have the same order
     if len({c.order for c in ctrls}) < len(ctrls):
-        labels = [Path(path).stem for path in args.controllers]
-    if args.labels is not None:
-        labels = [s.strip() for s in args.labels.split(",")]
+        labels = [printable(Path(path).stem) for path in args.controllers]
+    if args.labels is not None:  # control characters shown escaped, never sent raw
+        labels = [printable(s.strip())[:MAX_LABEL] for s in args.labels.split(",")]
         if len(labels) != len(ctrls):
             raise InputError("--labels", "", f"{len(labels)} labels for {len(ctrls)} controllers")
     try:

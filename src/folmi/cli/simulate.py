@@ -21,10 +21,10 @@ from .common import (
     check_outputs,
     commit_after_stdout,
     float_list,
-    positive_float,
     samples_int,
     seed_int,
     steps_int,
+    t_final_float,
 )
 
 METHODS = ("auto", "exact", "trapezoid", "trapezoid-direct")  # folmi.simulation.METHODS
@@ -44,7 +44,7 @@ def register(sub) -> None:
     )
     p.add_argument("plant", help="plant file (.toml or .json)")
     p.add_argument("controller", help="controller file (.toml or .json)")
-    p.add_argument("--t-final", type=positive_float, required=True, metavar="T",
+    p.add_argument("--t-final", type=t_final_float, required=True, metavar="T",
                    help="final time > 0")
     p.add_argument(
         "--steps",
