@@ -215,6 +215,22 @@ def test_classify_root_against_the_sector():
         flint.ctx.prec = 53
 
 
+def test_classify_root_of_an_exact_zero():
+    """λ = 0 lies in the closed unstable sector |arg λ| <= φ for every φ (it is not
+    asymptotically stable): an exact zero ball is "unstable" in each branch."""
+    flint.ctx.prec = 128
+    try:
+        pi = flint.arb.pi()
+        zero = flint.acb(0)
+        assert _classify_root(zero, pi / 2, True) == "unstable"
+        for phi in (pi / 4, pi / 3, pi / 8, 2 * pi / 3, 3 * pi / 4):
+            assert _classify_root(zero, phi, False) == "unstable"
+        # a ball that touches 0 from the right half plane, inside the unstable cone
+        assert _classify_root(_z(1e-3, 0, 1e-3), pi / 4, False) in ("unstable", "undecided")
+    finally:
+        flint.ctx.prec = 53
+
+
 def test_classify_root_agrees_with_the_argument():
     """Point roots at random rationals, against the oracle's arg comparison (φ = kπ/8,
     k = 1..7, i.e. α = k/4 in (0, 2)): the verdict is the oracle's, and both decide,
