@@ -332,3 +332,24 @@ def test_plot_response_no_warnings_and_no_raw_escapes(tmp_path, files, capfd):
         assert exc.code == 2
     err = capfd.readouterr().err
     assert "--t-final" in err and "Warning" not in err and err.count("\n") == 1, err
+
+
+def test_grunwald_letnikov_memory_and_steps_are_capped(tmp_path, files, capsys):
+    """realize --memory 1e5 --dt 1e-3 made 1e8 samples past the cap; a GL realisation made
+    simulate take T/dt steps with no cap."""
+    import folmi
+    from folmi.defaults import MAX_MEMORY_STEPS
+
+    p, k, _ = files
+    refused(["realize", p, k, "-o", tmp_path / "r.json", "--method", "grunwald-letnikov",
+             "--dt", "1e-3", "--memory", "1e5"], capsys, "memory", f"{MAX_MEMORY_STEPS:,}")
+    with pytest.raises(ValueError, match="above the limit"):
+        folmi.realize(folmi.load_controller(k), "grunwald-letnikov", 0.8, dt=1e-3,
+                      memory_steps=MAX_MEMORY_STEPS + 1)
+    r = tmp_path / "gl.json"
+    assert main(["realize", str(p), str(k), "-o", str(r), "--method", "grunwald-letnikov",
+                 "--dt", "1e-6", "--memory-steps", "10"]) == 0
+    capsys.readouterr()
+    refused(["simulate", p, k, "--t-final", "10", "--controller-realization", r], capsys,
+            "--t-final", "above the limit")
+    assert not (tmp_path / "out.csv").exists()

@@ -51,6 +51,7 @@ MAX_SEED = 2**63 - 1  # --seed
 MAX_GAIN_BOUND = 1e12  # --gain-bound (Clarabel panics on the LMI of a bound near 1e20)
 MAX_LMI_MARGIN = 1e12  # --margin
 MAX_STEPS = 10**6  # time steps of a response
+MAX_MEMORY_STEPS = 10**5  # Grünwald-Letnikov memory L (n_c L states)
 BAND_MIN, BAND_MAX = 1e-12, 1e12  # --omega, --band (rad per time unit)
 LARGE_GAIN, LARGE_GAIN_FACTOR = 100.0, 10.0  # objectives: warn above both (x first's)
 MAX_SWEEP_TASKS = 100_000  # grid points of one sweep

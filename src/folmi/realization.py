@@ -49,6 +49,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .defaults import MAX_MEMORY_STEPS
 from .models import Controller
 
 __all__ = [
@@ -560,6 +561,9 @@ def grunwald_letnikov(
         if isinstance(L, bool) or not float(L).is_integer() or int(L) < 1:
             raise ValueError(f"memory_steps must be an integer >= 1, got {memory_steps!r}")
         L = int(L)
+    if L > MAX_MEMORY_STEPS:
+        raise ValueError(f"a memory of {L:,} samples is above the limit of "
+                         f"{MAX_MEMORY_STEPS:,} (shorten memory or lengthen dt)")
     nc, l, m = controller.order, controller.outputs, controller.inputs
     w = grunwald_letnikov_weights(alpha, L)
     ha = h**alpha

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from ..defaults import MAX_MEMORY_STEPS
 from ..io import InputError, load_controller, load_plant
 from .common import Outputs, check_outputs, frequency_band, int_option, positive_float
 
@@ -47,7 +48,7 @@ def register(sub) -> None:
     mem = p.add_mutually_exclusive_group()
     mem.add_argument("--memory", type=positive_float, metavar="T",
                      help="grunwald-letnikov memory length in time units")
-    mem.add_argument("--memory-steps", type=int_option(1, 10**6), metavar="L",
+    mem.add_argument("--memory-steps", type=int_option(1, MAX_MEMORY_STEPS), metavar="L",
                      help=f"grunwald-letnikov memory in samples (default {DEFAULT_MEMORY_STEPS})")
     p.add_argument("--check", default="vertices", metavar="M",
                    help="members on which the realised loop is checked by the Nyquist "

@@ -308,6 +308,9 @@ def run_realized(args: argparse.Namespace) -> int:
             raise InputError("--steps", "", f"must be T/dt = {round(k)} for the sampled-data "
                              f"loop (dt = {real.dt:g}), got {steps}")
         steps = int(round(k))
+        if steps > defaults.MAX_STEPS:
+            raise InputError("--t-final", "", f"T/dt = {steps:,} samples of the sampled-data "
+                             f"loop is above the limit of {defaults.MAX_STEPS:,} steps")
     steps = DEFAULT_STEPS if steps is None else steps
     A, B, member = resolve_member(plant, ctrl, args.member, args.samples, args.seed)
     method = "trapezoid" if args.method == "auto" else args.method
