@@ -353,3 +353,22 @@ def test_grunwald_letnikov_memory_and_steps_are_capped(tmp_path, files, capsys):
     refused(["simulate", p, k, "--t-final", "10", "--controller-realization", r], capsys,
             "--t-final", "above the limit")
     assert not (tmp_path / "out.csv").exists()
+
+
+def test_margin_estimates_its_cost_before_it_starts(tmp_path, capsys):
+    """margin had no up-front cost check (n = 50: > 115 s, 4.3 GB with --budget 5)."""
+    n = 50
+    rng = np.random.default_rng(0)
+    A = -3 * np.eye(n) + 0.1 * rng.standard_normal((n, n))
+    lo, hi = A.copy(), A.copy()
+    for i in range(10):
+        lo[i, i] -= 0.1
+        hi[i, i] += 0.1
+    p, k = tmp_path / "p50.toml", tmp_path / "k.toml"
+    p.write_text("\n".join([
+        "alpha = 0.8", f"C = {np.eye(1, n).tolist()}", "[A]", f"lower = {lo.tolist()}",
+        f"upper = {hi.tolist()}", "[B]", f"lower = {np.ones((n, 1)).tolist()}",
+        f"upper = {np.ones((n, 1)).tolist()}"]) + "\n")
+    k.write_text("order = 0\nD_C = [[-0.1]]\n")
+    refused(["margin", p, k, "--budget", "5", "--quiet"], capsys, "50 states",
+            "would take about")

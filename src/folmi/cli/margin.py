@@ -9,6 +9,7 @@ from ..io import InputError, load_controller, load_plant
 from .common import (
     add_verify_options,
     check_outputs,
+    check_verify_budget,
     check_verify_options,
     describe_plant,
     float_option,
@@ -52,6 +53,8 @@ def run(args) -> int:
             raise InputError(opt, "", f"must be a finite number >= 0, got {val}")
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
+    check_verify_budget(plant, [ctrl.order], args.samples,  # the search and the verification
+                        min(args.vertex_limit, SEARCH_VERTEX_LIMIT), runs=2)
     from ..progress import status
 
     say = status("folmi margin", not args.quiet, prefix="folmi ")
