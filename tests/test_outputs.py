@@ -372,3 +372,22 @@ def test_margin_estimates_its_cost_before_it_starts(tmp_path, capsys):
     k.write_text("order = 0\nD_C = [[-0.1]]\n")
     refused(["margin", p, k, "--budget", "5", "--quiet"], capsys, "50 states",
             "would take about")
+
+
+def test_plot_eigenvalues_refuses_a_family_too_large_for_memory(tmp_path, capsys):
+    """n = 200 with --samples 1e5 allocated 30 GB; now refused before drawing."""
+    import folmi
+
+    n = 200
+    lo, hi = -np.eye(n), -np.eye(n)
+    lo[0, 0], hi[0, 0] = -1.1, -0.9
+    p = tmp_path / "p200.toml"
+    p.write_text("\n".join([
+        "alpha = 0.8", f"C = {np.eye(1, n).tolist()}", "[A]", f"lower = {lo.tolist()}",
+        f"upper = {hi.tolist()}", "[B]", f"lower = {np.ones((n, 1)).tolist()}",
+        f"upper = {np.ones((n, 1)).tolist()}"]) + "\n")
+    refused(["plot", "eigenvalues", p, "-o", tmp_path / "e.png", "--samples", "100000"],
+            capsys, "p200.toml", "GB", "--samples")
+    with pytest.raises(ValueError, match="GB"):
+        folmi.plot_eigenvalues(folmi.load_plant(p), samples=100_000)
+    assert not (tmp_path / "e.png").exists()

@@ -151,6 +151,22 @@ def family_members(
     return np.concatenate(parts_A), np.concatenate(parts_B), nv
 
 
+def _check_family_memory(plant: IntervalPlant, controller: Controller | None, samples: int,
+                         vertex_limit: int) -> None:
+    """ValueError (before anything is drawn) if the members and their closed loops would
+    need more than folmi.defaults.MEMORY_BUDGET bytes."""
+    from .defaults import MEMORY_BUDGET
+
+    n, l = plant.n, plant.l
+    N = n + (controller.order if controller is not None else 0)
+    members = 1 + samples + (plant.vertex_count if plant.vertex_count <= vertex_limit else 0)
+    need = 8.0 * members * (n * n + n * l + (2 * N * N if controller is not None else 0))
+    if need > MEMORY_BUDGET:
+        raise ValueError(f"the figure's {members:,} members need about {need / 2**30:.1f} GB "
+                         f"(limit {MEMORY_BUDGET / 2**30:.0f} GB): lower samples "
+                         "(--samples) or vertex_limit")
+
+
 def _eigenvalues(Ms: np.ndarray, chunk: int = 16384) -> np.ndarray:
     if Ms.shape[-1] == 0:
         return np.zeros(0, dtype=complex)
@@ -231,6 +247,7 @@ def plot_eigenvalues(
         controller.check_fits(plant)
     if controller is None and not open_loop:
         raise ValueError("nothing to plot: no controller and open_loop=False")
+    _check_family_memory(plant, controller, samples, vertex_limit)
     ax = new_axes() if ax is None else ax
     alpha = plant.alpha
     phi = alpha * np.pi / 2
