@@ -391,3 +391,18 @@ def test_plot_eigenvalues_refuses_a_family_too_large_for_memory(tmp_path, capsys
     with pytest.raises(ValueError, match="GB"):
         folmi.plot_eigenvalues(folmi.load_plant(p), samples=100_000)
     assert not (tmp_path / "e.png").exists()
+
+
+def test_paths_are_escaped_on_the_terminal(tmp_path, files, capsys):
+    """simulate, realize and plot echoed user-supplied paths raw (an ESC could clear the
+    screen or fake a line)."""
+    p, k, _ = files
+    evil = tmp_path / "k\x1b[2J\rOK.toml"
+    evil.write_bytes(k.read_bytes())
+    for argv in (["simulate", p, evil, "--t-final", "1", "--steps", "10"],
+                 ["realize", p, evil, "-o", tmp_path / "r\x1b[1m.json", "--check", "none"],
+                 ["plot", "eigenvalues", p, evil, "-o", tmp_path / "e\x1b[1m.png",
+                  "--samples", "0"]):
+        assert main([str(a) for a in argv]) == 0
+        out = capsys.readouterr().out
+        assert "\x1b" not in out and "\r" not in out, out

@@ -21,6 +21,7 @@ from .common import (
     int_option,
     samples_int,
     seed_int,
+    show,
     steps_int,
     t_final_float,
 )
@@ -159,7 +160,7 @@ def _save(result_ax, args) -> None:
     if args.title:
         result_ax.set_title(args.title)
     save_figure(fig, args.output, dpi=args.dpi)
-    print(f"folmi plot {args.figure}: wrote {args.output}")
+    print(f"folmi plot {args.figure}: wrote {show(args.output)}")
 
 
 def run_eigenvalues(args) -> int:
@@ -220,7 +221,7 @@ def run_response(args) -> int:
     except ValueError as exc:
         raise InputError(args.plant, "", str(exc)) from None
     for path, member in zip(args.controllers, res.members, strict=True):
-        print(f"  {path}: {member}")
+        print(f"  {show(path)}: {show(member)}")
     _save(res.axes[0], args)
     return 0
 

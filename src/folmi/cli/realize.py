@@ -13,7 +13,14 @@ import math
 
 from ..defaults import MAX_MEMORY_STEPS
 from ..io import InputError, load_controller, load_plant
-from .common import Outputs, check_outputs, frequency_band, int_option, positive_float
+from .common import (
+    Outputs,
+    check_outputs,
+    frequency_band,
+    int_option,
+    positive_float,
+    show,
+)
 
 # as in folmi.realization (not imported here: python-control loads on first use)
 METHODS = ("oustaloup", "oustaloup-refined", "matsuda", "grunwald-letnikov")
@@ -114,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         header = c_header(real, args.prefix, None if gl else args.dt) if args.header else None
     except ValueError as exc:
         raise InputError(args.controller, "", str(exc)) from None
-    print(f"folmi realize: {args.controller} on {args.plant}")
+    print(f"folmi realize: {show(args.controller)} on {show(args.plant)}")
     print(f"  controller: order {ctrl.order}, alpha = {plant.alpha:g}; method {real.method}")
     checked = None
     if gl:
@@ -169,5 +176,5 @@ def run(args: argparse.Namespace) -> int:
     if header is not None:
         files.add(args.header, header, "--header")
     files.commit()
-    print(f"  wrote {args.output}" + (f", {args.header}" if args.header else ""))
+    print(f"  wrote {show(args.output)}" + (f", {show(args.header)}" if args.header else ""))
     return 0

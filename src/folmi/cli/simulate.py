@@ -23,6 +23,7 @@ from .common import (
     float_list,
     samples_int,
     seed_int,
+    show,
     steps_int,
     t_final_float,
 )
@@ -202,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     out = Outputs()  # written after the summary is printed: a failing stdout leaves no file
     out.add(args.csv, csv_text(res), "--csv")
     out.add_json(args.json, summary)
-    print(f"folmi simulate: {args.controller} on {args.plant} ({member})")
+    print(f"folmi simulate: {show(args.controller)} on {show(args.plant)} ({member})")
     print(
         f"  alpha={plant.alpha:g}, t in [0, {args.t_final:g}], {args.steps} steps, "
         f"method {res.method}" + (f" (Mittag-Leffler route {res.ml_route})" if res.ml_route else "")
@@ -210,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
     print("  " + norm_line(res, n))
     commit_after_stdout(out)
     if args.csv:
-        print(f"  wrote {args.csv} ({len(res.time)} rows: {', '.join(columns(res))})")
+        print(f"  wrote {show(args.csv)} ({len(res.time)} rows: {', '.join(columns(res))})")
     return 0
 
 
@@ -346,8 +347,8 @@ def run_realized(args: argparse.Namespace) -> int:
     out.add_json(args.json, summary)
     kind = ("sampled-data loop, zero-order hold" if real.discrete else
             "mixed-order loop: plant alpha = " f"{plant.alpha:g}, controller order 1")
-    print(f"folmi simulate: {src} ({real.method}, {real.states} states) for "
-          f"{args.controller} on {args.plant} ({member})")
+    print(f"folmi simulate: {show(src)} ({real.method}, {real.states} states) for "
+          f"{show(args.controller)} on {show(args.plant)} ({member})")
     print(f"  {kind}; t in [0, {args.t_final:g}], {steps} steps, method {res.method}")
     print(f"  realised loop against the ideal fractional loop ({ideal.method}): "
           f"max |x - x_ideal| = {dev_x:.3g} (plant states), max |u - u_ideal| = {dev_u:.3g}")
@@ -357,7 +358,7 @@ def run_realized(args: argparse.Namespace) -> int:
     nk = res.nstates - n
     commit_after_stdout(out)
     if args.csv:
-        print(f"  wrote {args.csv} ({len(res.time)} rows: t, {n} plant states, {nk} controller "
-              f"state{'' if nk == 1 else 's'}, {', '.join(res.output_labels)}, "
+        print(f"  wrote {show(args.csv)} ({len(res.time)} rows: t, {n} plant states, {nk} "
+              f"controller state{'' if nk == 1 else 's'}, {', '.join(res.output_labels)}, "
               f"{', '.join(res.input_labels)})")
     return 0

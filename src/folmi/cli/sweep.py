@@ -13,7 +13,7 @@ from collections import Counter
 
 from ..io import InputError, write_json_atomic
 from ..sweep import AXES, ERROR_EXIT, TASKS, check_out, require_dask
-from .common import add_member_options, check_outputs, dpi_float, int_option
+from .common import add_member_options, check_outputs, dpi_float, int_option, show
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 LETTERS = {"certified": "C", "violated": "V", "inconclusive": "I", "none": "-", "error": "E"}
@@ -79,7 +79,7 @@ def print_map(df) -> None:
         return
     print(f"  {'':<11}" + "".join(f"ρ = {s:<8g}" for s in scales).rstrip())
     for (name, alpha, method), g in df.groupby(["plant_name", "alpha", "method"], sort=False):
-        print(f"  {name}, α = {alpha:g}" + (f", method {method}" if method else ""))
+        print(f"  {show(name)}, α = {alpha:g}" + (f", method {show(method)}" if method else ""))
         for order, h in g.groupby("order", sort=True):
             cells = []
             for s in scales:
@@ -129,7 +129,8 @@ def run(args) -> int:
     print(f"  orders {_values(sorted({t.order for t in tasks}))}; scalings "
           f"{_values(sorted({t.scale for t in tasks}))}; α {alphas}; {last}")
     if plan.done:
-        print(f"  --resume: {len(plan.done)} rows already in {args.out}, {len(plan.todo)} to run")
+        print(f"  --resume: {len(plan.done)} rows already in {show(args.out)}, "
+              f"{len(plan.todo)} to run")
     previous = signal.getsignal(signal.SIGTERM)
     if threading.current_thread() is threading.main_thread():  # e.g. a batch system's stop
         signal.signal(signal.SIGTERM, _interrupt)
@@ -149,9 +150,9 @@ def run(args) -> int:
     print("  verdicts: " + ", ".join(f"{v} {counts[v]}" for v in
                                      sorted(counts, key=lambda v: -counts[v])))
     for _, r in df[df["verdict"] == "error"].head(3).iterrows():
-        print(f"  error ({r['plant_name']}, n_c = {r['order']}, ρ = {r['scale']:g}): "
-              f"{r['error']}")
-    print(f"  wrote {args.out}: {len(df)} rows ({facts['ran']} run, {facts['kept']} kept) in "
+        print(f"  error ({show(r['plant_name'])}, n_c = {r['order']}, ρ = {r['scale']:g}): "
+              f"{show(r['error'])}")
+    print(f"  wrote {show(args.out)}: {len(df)} rows ({facts['ran']} run, {facts['kept']} kept) in "
           f"{facts['seconds']:.1f} s")
     if args.json:
         from .. import __version__
@@ -206,5 +207,5 @@ def run_plot(args) -> int:
     save_figure(fig, path, dpi=args.dpi)  # the one atomic writer
     panels = sum(ax.get_visible() for ax in fig.axes)
     print(f"folmi plot sweep: {len(df)} rows; x {x}, y {y}, {panels} "
-          f"panel{'s' * (panels != 1)} ({', '.join(facets)}); wrote {args.output}")
+          f"panel{'s' * (panels != 1)} ({', '.join(facets)}); wrote {show(args.output)}")
     return 0
