@@ -123,9 +123,10 @@ def test_a_certain_box_far_from_the_boundary_needs_only_the_first_intervals():
 
 
 # ----------------------------------------------------------------- loop_scale
-def _exact_loop_norm(plant, controller, decay) -> Fraction:
+def _exact_loop_norms(plant, controller, decay) -> tuple[Fraction, Fraction]:
     """max over the vertices of ‖A_cl + σI‖_∞ in exact arithmetic (static controller:
-    A_cl = A + B D C); the norm is convex and A_cl affine in δ, so vertices suffice."""
+    A_cl = A + B D C; the norm is convex and A_cl affine in δ, so vertices suffice), and the
+    ∞-norm of the entrywise bound max|A| + max|B| |D| |C| (plus σ)."""
     from folmi.models import sign_patterns
 
     D = [[_q(x) for x in row] for row in controller.matrix()]
@@ -141,19 +142,32 @@ def _exact_loop_norm(plant, controller, decay) -> Fraction:
         for i in range(n):
             row = sum(abs(A[i][j] + BDC[i][j] + (_q(decay) if i == j else 0)) for j in range(n))
             best = max(best, row)
-    return best
+    n, m, l = plant.n, len(C), plant.B.lower.shape[1]
+    Am = [[max(abs(_q(a)), abs(_q(b))) for a, b in zip(r1, r2, strict=True)]
+          for r1, r2 in zip(plant.A.lower, plant.A.upper, strict=True)]
+    Bm = [[max(abs(_q(a)), abs(_q(b))) for a, b in zip(r1, r2, strict=True)]
+          for r1, r2 in zip(plant.B.lower, plant.B.upper, strict=True)]
+    entrywise = max(sum(Am[i][j] + sum(Bm[i][a] * abs(D[a][b]) * abs(C[b][j])
+                                       for a in range(l) for b in range(m)) for j in range(n))
+                    for i in range(n)) + _q(decay)
+    return best, entrywise
 
 
 SCALE_CASES = [
     # rows, not columns: row sum 4, column sums 1 (and B D C = 0)
     (IntervalPlant(1.0, IntervalMatrix.certain([[1.0, 1.0, 1.0, 1.0]] + [[0.0] * 4] * 3),
                    IntervalMatrix.certain([[0.0]] * 4), [[1.0, 0.0, 0.0, 0.0]]), 0.0, 0.0),
-    # the loop is all B D C: ‖A_cl‖ = 1.5
+    # two rows of 1.5: the largest row, not their total
+    (IntervalPlant(1.0, IntervalMatrix.certain([[1.5, 0.0], [0.0, -1.5]]),
+                   IntervalMatrix.certain([[0.0], [0.0]]), [[1.0, 0.0]]), 0.0, 0.0),
+    # the loop is all B D C: ‖A_cl‖ = 1.5 (also with the default decay)
     (IntervalPlant(1.0, IntervalMatrix.certain([[0.0]]), IntervalMatrix.certain([[1.0]]),
-                   [[1.0]]), 1.5, 0.0),
-    # the decay dominates: ‖A_cl + σI‖ = 10.1
+                   [[1.0]]), 1.5, None),
+    # the decay dominates: ‖A_cl + σI‖ = 10.1, and σ = 1.5 alone
     (IntervalPlant(1.0, IntervalMatrix([[-0.1]], [[0.1]]), IntervalMatrix.certain([[0.0]]),
                    [[1.0]]), 0.0, 10.0),
+    (IntervalPlant(1.0, IntervalMatrix.certain([[0.0]]), IntervalMatrix.certain([[0.0]]),
+                   [[1.0]]), 0.0, 1.5),
     # an uncertain box with a controller
     (IntervalPlant(0.8, IntervalMatrix([[-3.0, 0.5], [-2.0, -1.0]], [[-1.0, 0.7], [2.0, -1.0]]),
                    IntervalMatrix([[0.0], [1.0]], [[0.0], [2.5]]), [[1.0, -3.0]]), -0.7, 0.25),
@@ -162,10 +176,15 @@ SCALE_CASES = [
 
 @pytest.mark.parametrize("plant, gain, decay", SCALE_CASES)
 def test_loop_scale_is_a_power_of_two_above_every_closed_loop_norm(plant, gain, decay):
+    """loop_scale: a power of two at or above ‖A_cl + σI‖_∞ of every member (exact), and
+    at most 4x the entrywise bound it is computed from (2x the bound, rounded up to a power
+    of two: a larger scale would only push small coefficients toward underflow).  Without
+    a decay argument σ = 0."""
     controller = Controller.static([[gain]])
-    s = loop_scale(plant, controller, decay)
+    s = loop_scale(plant, controller) if decay is None else loop_scale(plant, controller, decay)
+    exact, entrywise = _exact_loop_norms(plant, controller, 0.0 if decay is None else decay)
     assert s > 0 and math.frexp(s)[0] == 0.5  # a power of two
-    assert _q(s) >= _exact_loop_norm(plant, controller, decay)
+    assert exact <= _q(s) < 4 * entrywise
 
 
 def test_loop_scale_of_a_zero_loop_is_still_a_power_of_two():
