@@ -406,3 +406,22 @@ def test_paths_are_escaped_on_the_terminal(tmp_path, files, capsys):
         assert main([str(a) for a in argv]) == 0
         out = capsys.readouterr().out
         assert "\x1b" not in out and "\r" not in out, out
+
+
+def test_two_sweeps_cannot_write_one_results_file(tmp_path, files, capsys):
+    """Two sweeps on one --out both said 'wrote' and the first one's rows were lost."""
+    pytest.importorskip("dask.distributed")
+    from folmi.sweep import _lock_out, _unlock_out, prepare
+
+    p, _, _ = files
+    out = tmp_path / "s.csv"
+    held = _lock_out(out)  # another sweep is running on s.csv
+    try:
+        refused(["sweep", p, "--out", out, "--quiet"], capsys, "--out",
+                "another folmi sweep is writing this file")
+    finally:
+        _unlock_out(held)
+    plan = prepare([str(p)], out=out)  # free again: the lock is taken, then given back
+    assert plan.lock is not None
+    _unlock_out(plan.lock)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["k.toml", "p.json", "p.toml"]

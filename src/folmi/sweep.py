@@ -754,6 +754,40 @@ class Plan:
     workers: int | None = None
     progress: bool = False
     connect_timeout: float = 30.0
+    lock: Any = None  # the open lock of ``out`` (:func:`_lock_out`), released by execute
+
+
+def _lock_out(path: Path) -> Any:
+    """An exclusive lock on ``.NAME.lock`` beside ``path`` (InputError if another sweep
+    holds it): two sweeps on one --out would lose each other's rows."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        return None
+    lock_path = path.parent / f".{path.name}.lock"
+    for _ in range(3):
+        fh = open(lock_path, "a+b")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            raise InputError("--out", "", f"{path}: another folmi sweep is writing this file "
+                             f"(lock {lock_path.name}); wait for it or choose another --out"
+                             ) from None
+        try:  # the holder may have removed the lock file meanwhile: lock the current one
+            if os.stat(lock_path).st_ino == os.fstat(fh.fileno()).st_ino:
+                return fh, lock_path
+        except FileNotFoundError:
+            pass
+        fh.close()
+    raise InputError("--out", "", f"{path}: could not lock {lock_path.name}")
+
+
+def _unlock_out(lock: Any) -> None:
+    if lock is not None:
+        fh, lock_path = lock
+        Path(lock_path).unlink(missing_ok=True)  # while holding it
+        fh.close()
 
 
 def prepare(
@@ -796,15 +830,20 @@ def prepare(
         raise InputError("plants", "", "two grid points have the same inputs")
     done: dict[tuple, dict] = {}
     extra: dict[tuple, dict] = {}
-    if resume and out_path is not None and out_path.exists():
-        for row in _read_rows(out_path):
-            if row.get("verdict") == "error":  # errors are run again
-                continue
-            k = row_key(row)
-            (done if k in keys else extra)[k] = row
+    lock = _lock_out(Path(os.path.realpath(out_path))) if out_path is not None else None
+    try:
+        if resume and out_path is not None and out_path.exists():
+            for row in _read_rows(out_path):
+                if row.get("verdict") == "error":  # errors are run again
+                    continue
+                k = row_key(row)
+                (done if k in keys else extra)[k] = row
+    except BaseException:
+        _unlock_out(lock)
+        raise
     todo = [t for k, t in keys.items() if k not in done]
     return Plan(tasks, keys, done, extra, todo, out_path, scheduler, workers, progress,
-                connect_timeout)
+                connect_timeout, lock)
 
 
 def execute(plan: Plan, client: Any = None) -> pd.DataFrame:
@@ -869,6 +908,8 @@ def execute(plan: Plan, client: Any = None) -> pd.DataFrame:
             c.close()
         if cluster is not None:
             cluster.close()
+        _unlock_out(plan.lock)
+        plan.lock = None
     df = _frame(ordered())
     facts["errors"] = int((df["verdict"] == "error").sum()) if len(df) else 0
     facts["seconds"] = time.perf_counter() - t_start
