@@ -425,3 +425,23 @@ def test_two_sweeps_cannot_write_one_results_file(tmp_path, files, capsys):
     assert plan.lock is not None
     _unlock_out(plan.lock)
     assert sorted(x.name for x in tmp_path.iterdir()) == ["k.toml", "p.json", "p.toml"]
+
+
+def test_sigterm_exits_143_and_leaves_no_file(tmp_path, files):
+    """SIGTERM during a run (e.g. a batch system's stop) left a hidden temporary file."""
+    import signal
+    import subprocess
+    import time
+
+    p, k, _ = files
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "folmi", "simulate", str(p), str(k), "--t-final", "10",
+         "--steps", "1000000", "--method", "trapezoid-direct", "--csv",
+         str(tmp_path / "s.csv")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        cwd=tmp_path)
+    time.sleep(4)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err.decode().count("\n") == 1 and "terminated" in err.decode()
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["k.toml", "p.json", "p.toml"]

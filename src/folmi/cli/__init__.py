@@ -2,7 +2,7 @@
 
 Every failure is one line on stderr, never a traceback: bad input, a bad option or an
 output that cannot be written exit 2 (checked before computing where possible); an
-interrupt (Ctrl-C) exits 130; a bug exits 70 (``FOLMI_DEBUG=1`` shows its traceback).
+interrupt (Ctrl-C) exits 130, SIGTERM 143 (temporary files removed); a bug exits 70 (``FOLMI_DEBUG=1`` shows its traceback).
 Importing this module is cheap: the subcommands (numpy, the solvers) load inside
 :func:`main`, where an interrupt is caught.
 """
@@ -61,16 +61,29 @@ def _say(command: str, message: str) -> None:
     print(f"folmi{command}: {printable(message)}", file=sys.stderr, flush=True)
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where the command is, so that its clean-ups (temporary files of an
+    atomic write) run before the exit."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated
+
+
 def _raise_interrupts():
-    """SIGINT raises KeyboardInterrupt (main thread; an ignored SIGINT stays ignored);
-    returns the handler to restore, or None."""
+    """SIGINT raises KeyboardInterrupt and SIGTERM :class:`_Terminated` (main thread; an
+    ignored signal stays ignored); returns the handlers to restore, or None."""
     if threading.current_thread() is not threading.main_thread():
         return None
-    previous = signal.getsignal(signal.SIGINT)
-    if previous in (signal.SIG_IGN, None):
-        return None
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    return previous
+    previous = {}
+    for sig, handler in ((signal.SIGINT, signal.default_int_handler),
+                         (signal.SIGTERM, _terminate)):
+        old = signal.getsignal(sig)
+        if old in (signal.SIG_IGN, None) or (sig == signal.SIGTERM and old != signal.SIG_DFL):
+            continue  # ignored, or a caller's own handler (sweep installs one for SIGTERM)
+        previous[sig] = old
+        signal.signal(sig, handler)
+    return previous or None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,10 +110,13 @@ def main(argv: list[str] | None = None) -> int:
         _say(command, f"{where}{exc.strerror or exc}")
         return 2
     except KeyboardInterrupt:
-        if previous is not None:
+        if previous is not None and signal.SIGINT in previous:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: no traceback
         _say(command, "interrupted")
         return 130
+    except _Terminated:
+        _say(command, "terminated (SIGTERM); no output was left half-written")
+        return 143
     except MemoryError:
         _say(command, "out of memory: the problem asked for is too large (fewer samples, "
              "vertices, steps or pixels)")
@@ -116,5 +132,5 @@ def main(argv: list[str] | None = None) -> int:
              "FOLMI_DEBUG=1 shows the traceback)")
         return 70
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        for sig, handler in (previous or {}).items():
+            signal.signal(sig, handler)
