@@ -445,3 +445,13 @@ def test_sigterm_exits_143_and_leaves_no_file(tmp_path, files):
     assert proc.returncode == 143, err
     assert err.decode().count("\n") == 1 and "terminated" in err.decode()
     assert sorted(x.name for x in tmp_path.iterdir()) == ["k.toml", "p.json", "p.toml"]
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_sweep_results_file_must_be_a_regular_file(tmp_path, files, capsys):
+    """sweep --out FIFO ran every task, then failed with 'Invalid argument' and no name."""
+    pytest.importorskip("dask.distributed")
+    fifo = tmp_path / "s.csv"
+    os.mkfifo(fifo)
+    refused(["sweep", files[0], "--out", fifo, "--quiet"], capsys, "--out", "s.csv",
+            "regular file")

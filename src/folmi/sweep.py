@@ -220,6 +220,9 @@ def check_out(path: str | os.PathLike, option: str = "--out",
     problem = output_problem(p)  # the one check of output targets
     if problem:
         raise InputError(option, "", problem)
+    if option == "--out" and (p.is_fifo() or p.is_char_device()):
+        raise InputError(option, "", f"{p}: is a FIFO or device; the results file is "
+                         "appended to and rewritten as tasks complete: give a regular file")
     if p.suffix.lower() == ".parquet":
         import importlib.util
 
