@@ -303,7 +303,8 @@ def test_sweep_on_dask_scheduler_and_worker_commands(tmp_path):
     (["--samples", "-1"], "--samples: must be >= 0"),
     (["--workers", "0"], "--workers: must be >= 1"),
     (["--scheduler", "tcp://nohost"], "--scheduler: expected tcp://HOST:PORT"),
-    (["--out", "no/such/folder/x.csv"], "--out: no/such/folder/x.csv: folder 'no/such/folder' does not exist"),
+    (["--out", "no/such/folder/x.csv"],
+     "--out: no/such/folder/x.csv: folder 'no/such/folder' does not exist"),
     (["--out", "results.txt"], "--out: unknown file type '.txt'"),
     (["--json", "no/such/folder/s.json"], "--json: folder"),
 ])

@@ -38,16 +38,21 @@ _LAZY = {
     "load_realization": "realization",
     "realize": "realization",
     "json_schema": "schema",
+    "LFT": "lft",
 }
 
 
+_CALLABLE_MODULES = ("sweep", "lft")
+
+
 def __getattr__(name: str):
-    # folmi.sweep: the module folmi/sweep.py, imported on first use (it imports dask only when
-    # a sweep runs); the module is callable: folmi.sweep(plants, ...) runs folmi.sweep.sweep
-    if name == "sweep":
+    # folmi.sweep, folmi.lft: the modules folmi/sweep.py and folmi/lft.py, imported on first
+    # use (sweep imports dask only when a sweep runs); each module is callable:
+    # folmi.sweep(plants, ...) runs folmi.sweep.sweep, folmi.lft(plant, controller) folmi.lft.lft
+    if name in _CALLABLE_MODULES:
         import importlib
 
-        return importlib.import_module(f"{__name__}.sweep")
+        return importlib.import_module(f"{__name__}.{name}")
     if name in _LAZY:
         value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
         globals()[name] = value
@@ -56,7 +61,7 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY) | {"sweep"})
+    return sorted(set(globals()) | set(_LAZY) | set(_CALLABLE_MODULES))
 
 
 __all__ = [
@@ -92,5 +97,7 @@ __all__ = [
     "Realization",
     "load_realization",
     "realize",
+    "LFT",
+    "lft",
     "__version__",
 ]

@@ -2,7 +2,8 @@
 
 Every failure is one line on stderr, never a traceback: bad input, a bad option or an
 output that cannot be written exit 2 (checked before computing where possible); an
-interrupt (Ctrl-C) exits 130, SIGTERM 143 (temporary files removed); a bug exits 70 (``FOLMI_DEBUG=1`` shows its traceback).
+interrupt (Ctrl-C) exits 130, SIGTERM 143 (temporary files removed); a bug exits 70
+(``FOLMI_DEBUG=1`` shows its traceback).
 Importing this module is cheap: the subcommands (numpy, the solvers) load inside
 :func:`main`, where an interrupt is caught.
 """
