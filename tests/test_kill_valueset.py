@@ -443,3 +443,54 @@ def test_overflow_failures_report_no_interval_and_an_infinite_bound(monkeypatch)
     assert z.holds is False and z.intervals == 0 and z.omega_max == np.inf
     assert "overflow" in z.note
 
+
+
+# ----------------------------------------------------------------- boxes on the boundary
+def _one_entry(lo: float = -1.5, hi: float = 0.5):
+    """[[a1, 3], [−3, −0.5]], a1 in [lo, hi] (one uncertain entry: the hull of the two vertex
+    values is the exact value set).  At a1 = 0.5 the trace is 0 and the eigenvalues are
+    ±i·sqrt(9 − 0.25): the box with hi = 0.5 touches the imaginary axis there, and only there."""
+    A = IntervalMatrix([[lo, 3.0], [-3.0, -0.5]], [[hi, 3.0], [-3.0, -0.5]])
+    return IntervalPlant(1.0, A, IntervalMatrix.certain([[0.0], [0.0]]), [[1.0, 0.0]])
+
+
+def _one_entry_score(z, plant) -> float:
+    """|p(s, a1 = hi) − p(s, a1 = lo)| = (hi − lo)|s + 0.5| at s = iω, for the loop divided by
+    its scale (p of degree 2: divided by scale²)."""
+    s = loop_scale(plant, K0)
+    return 2.0 * abs(1j * z.omega + 0.5) / s**2
+
+
+def test_boxes_touching_the_boundary_are_refused_where_they_touch():
+    """A member on the boundary: nothing can be proved.  The refusal reports the touching
+    frequency (to 1e-6), a finite R above it, and the split scores in closed form (the
+    rotation box: 2ρ1(b0 + ρ2) : 2ρ2(b0 + ρ1) = 20 : 11; the one-entry box: (hi − lo)|iω + 0.5|
+    of the scaled loop)."""
+    rot = _rotation(0.5, 1.0, 3.0, 2.5, 1.0)  # b1 in [0.5, 5.5], b2 in [2, 4]: b1 b2 = 1
+    z = zero_exclusion(rot, K0)
+    assert z.holds is False and z.intervals > 0
+    assert abs(z.omega - math.sqrt(2)) <= 1e-6 and z.omega < z.omega_max < np.inf
+    assert abs(z.scores[0] / z.scores[1] - 20 / 11) <= 1e-9
+    one = _one_entry()
+    z = zero_exclusion(one, K0)
+    assert z.holds is False and z.intervals > 0
+    assert abs(z.omega - math.sqrt(8.75)) <= 1e-6 and z.omega < z.omega_max < np.inf
+    assert z.scores.shape == (1,) and abs(z.scores[0] / _one_entry_score(z, one) - 1) <= 1e-9
+    assert zero_exclusion(_one_entry(-1.5, 0.25), K0).holds  # below: a1 + a2 <= -0.25
+
+
+def test_a_search_that_runs_out_of_rounds_or_intervals_refuses(monkeypatch):
+    """When the rounds (MAX_ROUNDS) or the interval budget run out first, the box is refused
+    with the interval of least margin (near the touching frequency) and its scores."""
+    import folmi.valueset as vs
+
+    one = _one_entry()
+    z = zero_exclusion(one, K0, max_intervals=100)  # the budget
+    assert z.holds is False and 0 < z.intervals <= 100 and "omega" in z.note
+    assert abs(z.omega - math.sqrt(8.75)) <= 0.1 and z.omega < z.omega_max < np.inf
+    assert abs(z.scores[0] / _one_entry_score(z, one) - 1) <= 1e-9
+    monkeypatch.setattr(vs, "MAX_ROUNDS", 3)  # the rounds
+    z = zero_exclusion(one, K0)
+    assert z.holds is False and z.intervals > 0 and "omega" in z.note
+    assert abs(z.omega - math.sqrt(8.75)) <= 0.1 and z.omega < z.omega_max < np.inf
+    assert abs(z.scores[0] / _one_entry_score(z, one) - 1) <= 1e-9
