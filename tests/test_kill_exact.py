@@ -403,3 +403,70 @@ def test_classify_plant_member_takes_the_member_of_the_exact_box():
     pm = p.with_stability_margin(F(1, 10))
     res, _, _ = classify_plant_member(pm, np.array([[-0.5]]), np.array([[1.0]]), k)
     assert res.status == "stable"
+
+
+def test_boundary_ray_with_rational_coefficients():
+    """λ² − λ + 1/2 has the roots (1 ± i)/2, on the ray arg λ = π/4 at t = 1/2 (< 1):
+    coefficients with different denominators (λ² − λ + 1, their numerators, has roots at
+    ±60°)."""
+    p = _fpoly([F(1, 2), -1, 1])
+    assert _on_boundary_exactly(p, F(1, 2))
+    assert not _on_boundary_exactly(_fpoly([1, -1, 1]), F(1, 2))
+    M = _companion([F(1, 2), -1])
+    assert classify_matrix(M, F(1, 2)).status == "boundary"
+    assert classify_matrix(M, F(1, 3)).status == "stable"  # arg 45° > 30°
+    # (1 ± i)/3 (on the ray at t = 1/3) and a stable real root −1/5
+    M = _companion(_poly((F(1, 3), F(1, 3)), F(-1, 5)))
+    assert _on_boundary_exactly(M.charpoly(), F(1, 2))
+
+
+def test_marginal_reports_its_last_precision_and_degree():
+    M = _companion([16, 0, -4, 0])
+    res = classify_matrix(M, F(1, 3), precisions=(64, 96, 128))
+    assert res.status == "marginal" and res.precision == 128 and res.roots == 4
+
+
+def test_classify_root_straddling_the_stable_cone():
+    """φ = 3π/4 (t = 1): −2 + 2i is on the boundary; a small ball about it is neither
+    certainly stable nor certainly unstable."""
+    flint.ctx.prec = 128
+    try:
+        phi = 3 * flint.arb.pi() / 4
+        assert _classify_root(_z(-2, 2, 1e-9), phi, False) == "undecided"
+        assert _classify_root(_z(-4, 4, 1e-9), phi, False) == "undecided"
+        assert _classify_root(_z(-4, 3.9, 1e-9), phi, False) == "stable"
+        assert _classify_root(_z(-4, 4.1, 1e-9), phi, False) == "unstable"
+    finally:
+        flint.ctx.prec = 53
+
+
+def test_classify_member_decay_and_margin_decide():
+    """The loop of test_classify_member_with_decay_and_margin has the eigenvalues −1.125
+    and −1.937 ± 0.231i (arg ±173.2°): a decay 2/3 keeps it stable (4/3 would not), and
+    α = 1.9 (171°) is stable without a margin, unstable with δ = 1/10 (176.7°)."""
+    A = np.array([[F(-1), F(1, 3)], [F(0), F(-2)]], dtype=object)
+    B = np.array([[F(0)], [F(1)]], dtype=object)
+    C = np.array([[F(1), F(0)]], dtype=object)
+    K = np.array([[F(-1, 2), F(3, 10)], [F(1, 2), F(-2)]], dtype=object)
+    ctrl = Controller([[-2.0]], [[0.5]], [[0.3]], [[-0.5]], exact=K)
+    octrl = oracle.Ctrl([[F(-1, 2)]], [[F(-2)]], [[F(1, 2)]], [[F(3, 10)]])
+    Acl = oracle.closed_loop(A.tolist(), B.tolist(), C.tolist(), octrl)
+    cases = [(F(1), F(2, 3), 0, "stable"), (F(1), F(4, 3), 0, "unstable"),
+             (F(19, 10), 0, 0, "stable"), (F(19, 10), 0, F(1, 10), "unstable")]
+    for alpha, decay, delta, want in cases:
+        assert oracle.classify(Acl, alpha, delta, decay) == want
+        res = classify_member(A, B, C, ctrl, alpha, decay, delta)
+        assert res.unstable == (want == "unstable"), (alpha, decay, delta)
+
+
+def test_classify_plant_member_uses_the_plants_margin():
+    """A = [[−1, 2], [−2, −1]] (eigenvalues −1 ± 2i, arg 116.6°), α = 1.2 (108°): stable;
+    with the margin δ = 1/5 (108° + 11.5°) unstable."""
+    A = IntervalMatrix.from_exact([["-1", "2"], ["-2", "-1"]], [["-1", "2"], ["-2", "-1"]])
+    B = IntervalMatrix.from_exact([["0"], ["1"]], [["0"], ["1"]])
+    p = IntervalPlant(Exact("1.2"), A, B, [[1.0, 0.0]])
+    k = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[0.0]])
+    Am, Bm = np.array([[-1.0, 2.0], [-2.0, -1.0]]), np.array([[0.0], [1.0]])
+    assert classify_plant_member(p, Am, Bm, k)[0].status == "stable"
+    pm = p.with_stability_margin(F(1, 5))
+    assert classify_plant_member(pm, Am, Bm, k)[0].status == "unstable"

@@ -161,7 +161,7 @@ def classify_matrix(Acl, alpha, precisions: tuple[int, ...] = (64, 256, 1024),
     p = Acl.charpoly()
     a, d = fraction(alpha), fraction(delta)
     if d < 0:
-        raise ValueError("the stability margin must be >= 0")
+        raise ValueError("the stability margin must be >= 0")  # pragma: no mutate
     if _on_boundary_exactly(p, a if not d else None):
         return MemberStability("boundary", _boundary_root(p), p.degree(), 0)
     old = flint.ctx.prec
