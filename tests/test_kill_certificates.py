@@ -241,7 +241,8 @@ def test_recheck_source_tolerance_is_relative():
         tiny = _recheck_source(_ArraySource(np.array([[[-1e-12 * s]], [[-2 * s]]])), s * X, 1.5)
         assert not tiny.holds
         tl, tp = tiny.tol
-        assert tl == pytest.approx(1e-9 * 2 * s * s) and tp == pytest.approx(1e-9 * s)
+        assert tl == pytest.approx(1e-9 * 2 * s * s, rel=1e-12, abs=0)
+        assert tp == pytest.approx(1e-9 * s, rel=1e-12, abs=0)
     z = _recheck_source(_ArraySource(np.zeros((1, 1, 1))), np.eye(1), 1.5)
     assert z.tol[0] > 0 and not z.holds
     tiny_x = _recheck_source(_ArraySource(np.array([[[-1.0]]])), np.zeros((1, 1)), 1.5)
