@@ -693,7 +693,7 @@ def test_norm_bound_certificate_never_trusts_a_failed_solve(monkeypatch):
     assert c.holds is False and c.P is None and c.multiplier is None
     assert c.max_eig == np.inf and c.min_eig_P == -np.inf and c.status == "solver_error"
     assert c.note == "norm-bound LMI has no strictly feasible point"
-    c = vertex_certificate(-np.arange(1.0, 3.0)[:, None, None], 0.5)
+    c = vertex_certificate(-np.arange(1.0, 3.0)[:, None, None], 0.5, "SCS")  # through CVXPY
     assert c.holds is False and c.P is None and c.status == "solver_error"
-    c = lyapunov_test([[-1.0]], 0.5)
+    c = lyapunov_test([[-1.0]], 0.5, "SCS")
     assert c.holds is False and c.P is None
