@@ -281,3 +281,14 @@ def test_scale_eye_on_a_deeper_stack():
     assert E.mid.shape == (2, 4, 3, 3)
     assert np.array_equal(E.mid, np.broadcast_to(0.3 * np.eye(3), (2, 4, 3, 3)))
     assert np.array_equal(E.rad, np.broadcast_to(s.rad * np.eye(3), (2, 4, 3, 3)))
+
+
+def test_spd_proof_shift_of_a_refused_stack_is_a_float_array():
+    """SpdProof.shift is (K,) float: also when nothing is proved (a negative diagonal) and
+    for the refused matrices of a mixed stack (no finite shift proves anything there)."""
+    none = spd_proof(ball(-np.eye(2)[None].repeat(3, axis=0)))
+    assert not none.ok.any() and none.shift.shape == (3,) and none.shift.dtype == np.float64
+    assert np.all(np.isinf(none.shift))
+    mixed = spd_proof(ball(np.array([np.eye(2), -np.eye(2)])))
+    assert mixed.ok.tolist() == [True, False] and mixed.shift.dtype == np.float64
+    assert np.isfinite(mixed.shift[0]) and np.isinf(mixed.shift[1])
