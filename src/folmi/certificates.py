@@ -70,8 +70,12 @@ class Certificate:
         return d
 
 
-def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
-    """max t s.t. L(A_v, X) ≼ −tI for all A_v, X ≽ tI, trace X = N; returns (X, status)."""
+def _common_lyapunov(As: np.ndarray, alpha: float, solver: str, direct: bool | None = None):
+    """max t s.t. L(A_v, X) ≼ −tI for all A_v, X ≽ tI, trace X = N; returns (X, status).
+
+    ``direct`` (default: for Clarabel) skips CVXPY (:func:`_common_lyapunov_direct`)."""
+    if direct if direct is not None else solver == "CLARABEL":
+        return _common_lyapunov_direct(As, alpha)
     import cvxpy as cp
 
     N = As.shape[-1]
@@ -85,6 +89,35 @@ def _common_lyapunov(As: np.ndarray, alpha: float, solver: str):
     prob = cp.Problem(cp.Maximize(t), cons)
     status = solve_problem(prob, solver).status
     return (V.value() if V.solved else None), status
+
+
+_CLARABEL_STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate",
+                    "PrimalInfeasible": "infeasible", "DualInfeasible": "unbounded",
+                    "AlmostPrimalInfeasible": "infeasible_inaccurate",
+                    "AlmostDualInfeasible": "unbounded_inaccurate"}
+
+
+def _common_lyapunov_direct(As: np.ndarray, alpha: float):
+    """:func:`_common_lyapunov` passed to Clarabel directly: X = X(z) affine in the free
+    entries z (:class:`~folmi.lmi.LyapunovParam`), every block as c + Σ z_j G_j + tD ≼ 0.
+    CVXPY's compilation took 94 % of the solve time of ``folmi reproduce``; the point is
+    re-checked with numpy and then rigorously, as any solver's."""
+    from .lmi import LyapunovParam
+    from .lmi.affine import Extras, affine_data, solve_clarabel, symm_first
+    from .lmi.variables import positivity_matrix
+
+    As = np.asarray(As, dtype=float)
+    N = As.shape[-1]
+    lyap = LyapunovParam(N, alpha)
+    c, G = affine_data(lambda z, _i: lmi_matrices(As, lyap.X(z), alpha), lyap.p, None)
+    eye = np.eye(c.shape[-1])
+    fam = [(symm_first(c[i]), symm_first(G[i]), eye) for i in range(len(As))]
+    pc, pG = affine_data(lambda z, _i: positivity_matrix(lyap.X(z))[None], lyap.p, None)
+    fam.append((-symm_first(pc[0]), -symm_first(pG[0]), np.eye(pc.shape[-1])))  # X ≽ tI
+    trace = np.array([np.trace(np.real(lyap.X(e))) for e in np.eye(lyap.p)])
+    z, _t, status = solve_clarabel(lyap.p, fam, [], Extras(eq=(trace[None], [float(N)]),
+                                                           t_cap=1.0))
+    return (None if z is None else lyap.X(z)), _CLARABEL_STATUS.get(status, status.lower())
 
 
 def lyapunov_test(A, alpha: float, solver: str = SOLVER) -> Certificate:

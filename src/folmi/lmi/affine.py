@@ -32,11 +32,12 @@ def affine_data(f: AffineMap, p: int, idx) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class Extras:
-    """Constraints besides the family: affine z ↦ matrix ≽ 0, z_i >= 0, t <= cap, and the
-    objective term −reg‖z[reg_index] − reg_center‖₂."""
+    """Constraints besides the family: affine z ↦ matrix ≽ 0, z_i >= 0, A z = b, t <= cap,
+    and the objective term −reg‖z[reg_index] − reg_center‖₂."""
 
     psd: list[Callable[[np.ndarray], np.ndarray]] = field(default_factory=list)
     nonneg: np.ndarray | None = None
+    eq: tuple[np.ndarray, np.ndarray] | None = None  # (A, b): A z = b
     t_cap: float | None = None
     reg: float = 0.0
     reg_index: np.ndarray | None = None
@@ -62,6 +63,14 @@ def solve_clarabel(p: int, fam: list, psd: list, ex: Extras):
 
     nx = p + 1 + (1 if ex.reg else 0)
     blocks_A, blocks_b, cones = [], [], []
+    if ex.eq is not None:  # s = b − A x = 0
+        Aeq, beq = (np.atleast_2d(np.asarray(ex.eq[0], dtype=float)),
+                    np.atleast_1d(np.asarray(ex.eq[1], dtype=float)))
+        A = np.zeros((Aeq.shape[0], nx))
+        A[:, :p] = Aeq
+        blocks_A.append(A)
+        blocks_b.append(beq)
+        cones.append(clarabel.ZeroConeT(len(beq)))
     for c, G, D in fam:
         i, j, w = _svec_index(c.shape[0])
         A = np.zeros((len(i), nx))
@@ -132,6 +141,8 @@ def solve_cvxpy(p: int, fam: list, psd: list, ex: Extras, solver: str):
     cons += [expr(c, G) >> 0 for c, G in psd]
     if ex.nonneg is not None and len(ex.nonneg):
         cons.append(z[ex.nonneg] >= 0)
+    if ex.eq is not None:
+        cons.append(np.atleast_2d(ex.eq[0]) @ z == np.atleast_1d(ex.eq[1]))
     if ex.t_cap is not None:
         cons.append(t <= ex.t_cap)
     obj = t - (ex.reg * cp.norm(z[ex.reg_index] - ex.reg_center, 2) if ex.reg else 0)
