@@ -227,6 +227,9 @@ def test_margins_of_exact_points_bound_the_exact_minimum():
                     for v in range(V))
         assert _q(m[g]) <= exact
         assert exact - _q(m[g]) <= 1e-14 * (1 + abs(exact))
+    # |u|² = 1 + 2^-52 exactly (> 1, though within rounding of 1): not a unit direction
+    long_u = _margins(Pr, Pi, np.full(G, 1.0), np.full(G, 2.0**-26))
+    assert np.all(np.isneginf(long_u))
     # centres 0, radii only: the bound is −(r_re |u_r| + r_im |u_i|) exactly, and the
     # rounding of that sum must be covered as well
     Pr = Ball(np.zeros((V, G)), np.abs(RNG.normal(size=(V, G))))
