@@ -16,9 +16,17 @@ import pytest
 import folmi.certfile as cf
 import folmi.defaults
 from folmi import Controller, IntervalMatrix, IntervalPlant
-from folmi.certfile import FORMAT, certificate_dict, check, parse
+from folmi.certfile import FORMAT, certificate_dict, check
+from folmi.certfile import parse as _parse
 from folmi.certificates import Certificate
 from folmi.errors import InputError
+
+
+def parse(data, src="<certificate>"):
+    """The proof data only: these tests check the proof steps on loops other than the one a
+    file names (binding to the named loop is tested in tests/test_outputs.py)."""
+    return _parse(data, src, bind=False)
+
 
 K0 = Controller.static([[-1.0]])
 

@@ -455,3 +455,33 @@ def test_sweep_results_file_must_be_a_regular_file(tmp_path, files, capsys):
     os.mkfifo(fifo)
     refused(["sweep", files[0], "--out", fifo, "--quiet"], capsys, "--out", "s.csv",
             "regular file")
+
+
+def test_a_certificate_proves_the_loop_it_names_and_no_other(tmp_path, files, capsys):
+    """A 90-byte zero-exclusion file with no proof data HELD for any stable loop; a
+    certificate now names its plant and controller, and holds for those only."""
+    import json
+
+    p, k, _ = files
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({"format": "folmi-certificate/1", "kind": "zero-exclusion",
+                                "tree": {"zero_exclusion": 0}}))
+    refused(["check-certificate", p, k, bare], capsys, "bare.json", "plant", "missing")
+    cert = tmp_path / "c.json"
+    assert main(["verify", str(p), str(k), "--samples", "20", "--quiet",
+                 "--certificate-out", str(cert)]) == 0
+    capsys.readouterr()
+    assert main(["check-certificate", str(p), str(k), str(cert)]) == 0
+    assert "HOLDS" in capsys.readouterr().out
+    narrower = tmp_path / "narrow.toml"  # a box inside the certified one: still refused
+    narrower.write_text(SMALL_PLANT.replace("-2.0, 0.9", "-1.95, 0.9"))
+    other = tmp_path / "k2.toml"
+    other.write_text(SMALL_CONTROLLER.replace("D_C = [[-0.5]]", "D_C = [[-0.4]]"))
+    slower = tmp_path / "a.toml"
+    slower.write_text(SMALL_PLANT.replace("alpha = 0.8", "alpha = 0.7"))
+    for plant, ctrl, why in ((narrower, k, "another plant (A differs)"),
+                             (p, other, "another controller"),
+                             (slower, k, "alpha = 0.8, not 0.7")):
+        assert main(["check-certificate", str(plant), str(ctrl), str(cert)]) == 1
+        out = capsys.readouterr().out
+        assert "DOES NOT HOLD" in out and why in out, out

@@ -315,7 +315,7 @@ def test_zero_exclusion_needs_a_stable_member(alpha):
     assert zero_exclusion(p, k).holds  # the value-set part proves nothing here by itself
     d = {"format": "folmi-certificate/1", "kind": "zero-exclusion", "alpha": alpha,
          "tree": {"zero_exclusion": 0}}
-    r = check(p, k, parse(d))
+    r = check(p, k, parse(d, bind=False))
     assert not r.holds and "stable" in r.note
 
 

@@ -126,8 +126,11 @@ def _alpha_field(data: dict, src: str):
         raise InputError(src, "alpha", str(exc).removeprefix("alpha ")) from None
 
 
-def parse(data: Any, src: str = "<certificate>") -> dict:
-    """Validate the structure of a certificate file: kind, X (and Λ), as numpy."""
+def parse(data: Any, src: str = "<certificate>", bind: bool = True) -> dict:
+    """Validate a certificate file: kind, X (and Λ) as numpy, region, and (``bind``) the
+    plant and controller it names, which :func:`check` then requires to be the loop it is
+    asked about.  ``bind=False`` reads the proof data only (a claim about whatever loop
+    :func:`check` is given; for tests of the proof steps)."""
     if not isinstance(data, dict):
         raise InputError(src, "", "expected a JSON object")  # pragma: no mutate
     if data.get("format") != FORMAT:
@@ -139,8 +142,9 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
         raise InputError(src, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind in TREE_KINDS:
         leaf = "X" if kind == "partition-lmi" else "zero_exclusion"
-        return {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0, leaf),
-                "alpha": _alpha_field(data, src), "region": _region(data, src)}
+        out = {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0, leaf),
+               "alpha": _alpha_field(data, src), "region": _region(data, src)}
+        return {**out, **(_loop_fields(data, src) if bind else {})}
     X = _parse_x(data.get("X"), src, "X")
     lam = None
     if kind == "norm-bound-lmi":
@@ -149,8 +153,43 @@ def parse(data: Any, src: str = "<certificate>") -> dict:
             # pragma: no mutate block (an error message)
             raise InputError(src, "multiplier", "expected a non-empty list of numbers")
         lam = _matrix([raw], src, "multiplier")[0]
-    return {"kind": kind, "X": X, "multiplier": lam, "alpha": _alpha_field(data, src),
-            "region": _region(data, src)}
+    out = {"kind": kind, "X": X, "multiplier": lam, "alpha": _alpha_field(data, src),
+           "region": _region(data, src)}
+    return {**out, **(_loop_fields(data, src) if bind else {})}
+
+
+def _loop_fields(data: dict, src: str) -> dict:
+    """The plant and controller a certificate file names (both required: a certificate
+    says what it proves), parsed as plant and controller files are."""
+    from .io import controller_from_dict, plant_from_dict
+
+    for key in ("plant", "controller"):
+        if not isinstance(data.get(key), dict):
+            # pragma: no mutate block (an error message)
+            raise InputError(src, key, "missing: a certificate names the plant and the "
+                             "controller it proves (write it with verify --certificate-out)")
+    plant = plant_from_dict(data["plant"], f"{src}: plant")
+    return {"plant": plant, "controller": controller_from_dict(data["controller"],
+                                                               f"{src}: controller", plant)}
+
+
+def _other_loop(cert: dict, plant: IntervalPlant, controller: Controller) -> str | None:
+    """What differs between the loop a parsed certificate names and the one to check (the
+    nearest doubles of the numbers as written; names are not compared), or None."""
+    a, b = cert["plant"].as_doubles(), plant.as_doubles()
+    if a.alpha != b.alpha:
+        return f"it was made for alpha = {a.alpha:g}, not {b.alpha:g}"
+    for name in ("A", "B"):
+        x, y = getattr(a, name), getattr(b, name)
+        if x.shape != y.shape or not (np.array_equal(x.lower, y.lower)
+                                      and np.array_equal(x.upper, y.upper)):
+            return f"it was made for another plant ({name} differs)"
+    if a.C.shape != b.C.shape or not np.array_equal(a.C, b.C):
+        return "it was made for another plant (C differs)"
+    k, g = cert["controller"].as_doubles().matrix(), controller.as_doubles().matrix()
+    if k.shape != g.shape or not np.array_equal(k, g):
+        return "it was made for another controller"
+    return None
 
 
 def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
@@ -233,14 +272,19 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
     """Re-prove a parsed certificate for this plant and controller (no solver).
 
     The claim checked is robust stability of this plant's box (exactly as written) with
-    this controller at this plant's α; a certificate made for another box, controller or α
-    does not hold.  InputError for a certificate that cannot apply: a region outside
+    this controller at this plant's α.  A parsed file names the plant and controller it was
+    made for (:func:`parse` requires them); for another box, controller or α it does not
+    hold, whatever its proof data.  InputError for a certificate that cannot apply: a region outside
     0 <= δ < (2 − α)π/2, a complex X for α >= 1, a loop too large for double precision.
     """
     from . import validate
 
     controller.check_fits(plant)
     validate.loop_magnitude(plant, controller)
+    if "plant" in cert:  # a parsed file names its loop: it proves that loop, no other
+        other = _other_loop(cert, plant, controller)
+        if other is not None:
+            return RigorousCheck(False, np.inf, 0, 0, other)
     delta, decay = cert.get("region", (0.0, 0.0))
     try:
         plant = plant.with_stability_margin(delta)
