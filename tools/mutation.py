@@ -361,6 +361,37 @@ def mutmut_version() -> str:
         return "(not installed)"
 
 
+RESULTS = REPO / "tools" / "mutation-results"
+
+
+def write_summary(folder: Path) -> Path:
+    """tools/mutation-results/README.md: the summary row of each report in ``folder``."""
+    rows = []
+    for rep in sorted(folder.glob("*.md")):
+        if rep.name == "README.md":
+            continue
+        text = rep.read_text(encoding="utf-8")
+        source = re.search(r"^- Source: `([^`]*)`", text, re.M)
+        date = re.search(r"^- Date: (.*)$", text, re.M)
+        tests = re.search(r"^- Tests: (.*)$", text, re.M)
+        for m in re.finditer(r"^\| `(src/[^`]+)` \|(.*)\|$", text, re.M):
+            cells = [c.strip() for c in m.group(2).split("|")]
+            rows.append((m.group(1), cells[0], cells[1], cells[2], cells[-1], rep.name,
+                         source.group(1) if source else "?", date.group(1) if date else "?",
+                         tests.group(1) if tests else "?"))
+    lines = ["# Mutation testing: summary", "",
+             "Written by `python tools/mutation.py --summary` from the reports in this folder "
+             "(one per module, each with its survivors and the `## Explanations` of the "
+             "ones left). Kill rate = killed / (mutants − skipped).", "",
+             "| module | mutants | killed | survived | kill rate | report | source | date | "
+             "tests |", "| --- | ---: | ---: | ---: | ---: | --- | --- | --- | --- |"]
+    lines += [f"| `{r[0]}` | {r[1]} | {r[2]} | {r[3]} | {r[4]} | [{r[5]}]({r[5]}) | `{r[6]}` "
+              f"| {r[7]} | {r[8]} |" for r in rows]
+    out = folder / "README.md"
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -381,8 +412,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout-multiplier", type=float, default=15.0,
                     help="mutmut's: a mutant times out after (tests' time + 1 s) × this, "
                          "wall clock (default %(default)s, mutmut's own)")
-    ap.add_argument("--out", type=Path, default=REPO / "tools" / "mutation-results.md",
-                    help="markdown report to write (default: tools/mutation-results.md)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="markdown report to write (default: tools/mutation-results/MODULE.md "
+                         "for one module, tools/mutation-results/all.md for several)")
+    ap.add_argument("--summary", action="store_true",
+                    help="only rewrite tools/mutation-results/README.md: one table of every "
+                         "report in that folder (module, kill rate, commit, tests)")
     ap.add_argument("--strict", action="store_true",
                     help="abort if a selected test fails on the unmutated tree "
                          "(default: deselect it and say so in the report)")
@@ -395,6 +430,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="with --resume: do not run mutmut, only write the report from what "
                          "the kept run has (unchecked mutants count as 'not checked')")
     args = ap.parse_args(argv)
+    if args.summary:
+        out = write_summary(RESULTS)
+        print(f"wrote {out}")
+        return 0
+    if args.out is None:
+        names = resolve_modules(args.module)
+        stem = Path(names[0]).stem if len(names) == 1 else "all"
+        args.out = RESULTS / f"{stem}.md"
     if args.report_only and not args.resume:
         raise SystemExit("--report-only needs --resume DIR")
     if mutmut_version() == "(not installed)":
