@@ -485,3 +485,26 @@ def test_a_certificate_proves_the_loop_it_names_and_no_other(tmp_path, files, ca
         assert main(["check-certificate", str(plant), str(ctrl), str(cert)]) == 1
         out = capsys.readouterr().out
         assert "DOES NOT HOLD" in out and why in out, out
+
+
+def test_check_certificate_refuses_a_tree_with_too_many_leaves(tmp_path, files, capsys):
+    """check-certificate had no leaf limit (a 4 MB file: about 2.7 h on Example 1)."""
+    import json
+
+    import folmi
+    from folmi.certfile import MAX_CERT_LEAVES
+
+    p, k, _ = files
+    plant, ctrl = folmi.load_plant(p), folmi.load_controller(k)
+    leaf = {"zero_exclusion": 0}
+    level = [leaf] * (MAX_CERT_LEAVES + 1)  # a balanced-enough tree of splits on entry 0
+    while len(level) > 1:
+        level = [{"entry": 0, "at": -1.9, "low": a, "high": b} if b is not None else a
+                 for a, b in zip(level[::2], level[1::2] + [None] * (len(level) % 2),
+                                 strict=True)]
+    cert = tmp_path / "big.json"
+    cert.write_text(json.dumps({"format": "folmi-certificate/1", "kind": "zero-exclusion",
+                                "tree": level[0], "plant": plant.to_dict(),
+                                "controller": ctrl.to_dict()}))
+    refused(["check-certificate", p, k, cert], capsys, "big.json", "tree",
+            f"{MAX_CERT_LEAVES + 1:,} leaves")

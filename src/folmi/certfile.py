@@ -29,6 +29,7 @@ FORMAT = "folmi-certificate/1"
 KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion")
 TREE_KINDS = ("partition-lmi", "zero-exclusion")
 CHECK_VERTEX_LIMIT = 2**20  # vertices a vertex-lmi file is checked on, at most
+MAX_CERT_LEAVES = 10_000  # sub-boxes of a partition tree a check re-proves, at most
 
 
 def _x_dict(X) -> dict:
@@ -142,8 +143,14 @@ def parse(data: Any, src: str = "<certificate>", bind: bool = True) -> dict:
         raise InputError(src, "kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
     if kind in TREE_KINDS:
         leaf = "X" if kind == "partition-lmi" else "zero_exclusion"
-        out = {"kind": kind, "tree": _parse_tree(data.get("tree"), src, "tree", 0, leaf),
-               "alpha": _alpha_field(data, src), "region": _region(data, src)}
+        tree = _parse_tree(data.get("tree"), src, "tree", 0, leaf)
+        leaves = _leaf_count(tree)
+        if leaves > MAX_CERT_LEAVES:
+            # pragma: no mutate block (an error message)
+            raise InputError(src, "tree", f"{leaves:,} leaves, more than the "
+                             f"{MAX_CERT_LEAVES:,} a check takes (each is a proof)")
+        out = {"kind": kind, "tree": tree, "alpha": _alpha_field(data, src),
+               "region": _region(data, src)}
         return {**out, **(_loop_fields(data, src) if bind else {})}
     X = _parse_x(data.get("X"), src, "X")
     lam = None
@@ -212,6 +219,18 @@ def _parse_x(Xd: Any, src: str, key: str) -> np.ndarray:
                              "Hermitian)")
         return XR + 1j * XI
     return XR
+
+
+def _leaf_count(tree: dict) -> int:
+    """The number of leaves of a parsed partition tree (iterative)."""
+    count, stack = 0, [tree]
+    while stack:
+        node = stack.pop()
+        if "entry" in node:
+            stack.extend((node["low"], node["high"]))
+        else:
+            count += 1
+    return count
 
 
 def _parse_tree(node: Any, src: str, key: str, depth: int, leaf: str = "X") -> dict:
