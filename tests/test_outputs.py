@@ -508,3 +508,24 @@ def test_check_certificate_refuses_a_tree_with_too_many_leaves(tmp_path, files, 
                                 "controller": ctrl.to_dict()}))
     refused(["check-certificate", p, k, cert], capsys, "big.json", "tree",
             f"{MAX_CERT_LEAVES + 1:,} leaves")
+
+
+def test_an_interrupt_during_start_up_is_one_line():
+    """Ctrl-C while the console script was still importing printed Python's traceback: the
+    script's entry (folmi._entry) installs a handler before anything heavy is imported."""
+    import signal
+    import subprocess
+    import tomllib
+    from pathlib import Path
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml")
+                              .read_text())
+    assert pyproject["project"]["scripts"]["folmi"] == "folmi._entry:main"
+    code = ("import folmi._entry as e, sys, time; e.install(); print('ready', flush=True); "
+            "time.sleep(60)")  # stands for a slow import of the command line
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and err == "folmi: interrupted\n", err
