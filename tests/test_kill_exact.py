@@ -358,16 +358,22 @@ def test_boundary_root_is_the_rightmost():
 
 
 # ------------------------------------------------------------------- members, plants
-def test_classify_member_with_decay_and_margin():
-    """A 2-state plant with a first-order controller, exactly: against the oracle, with a
-    decay rate σ (the region shifted left) and a margin δ."""
+def _exact_loop():
+    """A 2-state plant (A, B, C as Fractions), a first-order controller with its exact
+    matrix, and the oracle's rational closed loop."""
     A = np.array([[F(-1), F(1, 3)], [F(0), F(-2)]], dtype=object)
     B = np.array([[F(0)], [F(1)]], dtype=object)
     C = np.array([[F(1), F(0)]], dtype=object)
     K = np.array([[F(-1, 2), F(3, 10)], [F(1, 2), F(-2)]], dtype=object)
     ctrl = Controller([[-2.0]], [[0.5]], [[0.3]], [[-0.5]], exact=K)
     octrl = oracle.Ctrl([[F(-1, 2)]], [[F(-2)]], [[F(1, 2)]], [[F(3, 10)]])
-    Acl = oracle.closed_loop(A.tolist(), B.tolist(), C.tolist(), octrl)
+    return A, B, C, ctrl, oracle.closed_loop(A.tolist(), B.tolist(), C.tolist(), octrl)
+
+
+def test_classify_member_with_decay_and_margin():
+    """A 2-state plant with a first-order controller, exactly: against the oracle, with a
+    decay rate σ (the region shifted left) and a margin δ."""
+    A, B, C, ctrl, Acl = _exact_loop()
     eig = np.linalg.eigvals(np.array(Acl, dtype=float))
     slowest = -eig.real.max()
     assert slowest > 0.5
@@ -444,13 +450,7 @@ def test_classify_member_decay_and_margin_decide():
     """The loop of test_classify_member_with_decay_and_margin has the eigenvalues −1.125
     and −1.937 ± 0.231i (arg ±173.2°): a decay 2/3 keeps it stable (4/3 would not), and
     α = 1.9 (171°) is stable without a margin, unstable with δ = 1/10 (176.7°)."""
-    A = np.array([[F(-1), F(1, 3)], [F(0), F(-2)]], dtype=object)
-    B = np.array([[F(0)], [F(1)]], dtype=object)
-    C = np.array([[F(1), F(0)]], dtype=object)
-    K = np.array([[F(-1, 2), F(3, 10)], [F(1, 2), F(-2)]], dtype=object)
-    ctrl = Controller([[-2.0]], [[0.5]], [[0.3]], [[-0.5]], exact=K)
-    octrl = oracle.Ctrl([[F(-1, 2)]], [[F(-2)]], [[F(1, 2)]], [[F(3, 10)]])
-    Acl = oracle.closed_loop(A.tolist(), B.tolist(), C.tolist(), octrl)
+    A, B, C, ctrl, Acl = _exact_loop()
     cases = [(F(1), F(2, 3), 0, "stable"), (F(1), F(4, 3), 0, "unstable"),
              (F(19, 10), 0, 0, "stable"), (F(19, 10), 0, F(1, 10), "unstable")]
     for alpha, decay, delta, want in cases:

@@ -1,6 +1,7 @@
 """folmi: robust controllers for fractional-order interval systems, designed and certified."""
 
 from importlib import import_module
+from types import ModuleType
 
 from .errors import InputError, SolverFailure
 
@@ -43,6 +44,14 @@ _LAZY = {
 
 
 _CALLABLE_MODULES = ("sweep", "lft")
+
+
+class _CallableModule(ModuleType):
+    """A submodule that runs its namesake function when called: ``folmi.sweep(...)`` is
+    ``folmi.sweep.sweep(...)``, ``folmi.lft(...)`` is ``folmi.lft.lft(...)``."""
+
+    def __call__(self, *args, **kwargs):
+        return getattr(self, self.__name__.rsplit(".", 1)[-1])(*args, **kwargs)
 
 
 def __getattr__(name: str):

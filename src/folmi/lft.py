@@ -21,11 +21,11 @@ perturbations.  This module builds the data; it proves nothing by itself (double
 from __future__ import annotations
 
 import sys
-import types
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import _CallableModule
 from .models import Controller, IntervalPlant, closed_loop
 
 __all__ = ["LFT", "lft"]
@@ -101,10 +101,4 @@ def lft(plant: IntervalPlant, controller: Controller) -> LFT:
     return LFT(A0, U, V, tuple(entries), float(plant.alpha))
 
 
-# ``folmi.lft`` is this module; calling it runs :func:`lft`
-class _CallableModule(types.ModuleType):
-    def __call__(self, *args, **kwargs):
-        return lft(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
+sys.modules[__name__].__class__ = _CallableModule  # folmi.lft(...) runs lft()

@@ -22,7 +22,6 @@ import os
 import socket
 import sys
 import time
-import types
 import uuid
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import _CallableModule
 from .defaults import MAX_SAMPLES, MAX_SWEEP_TASKS, MAX_VERTEX_LIMIT, SAMPLES, SEED, VERTEX_LIMIT
 from .io import InputError, load_controller, load_plant, to_jsonable, write_text_atomic
 from .models import Controller, IntervalPlant
@@ -1142,10 +1142,4 @@ def _facet_label(axis: str, v: Any) -> str:
     return f"{axis} {_label(v)}" if v != "" else f"{axis} -"
 
 
-# ``folmi.sweep`` is this module; calling it runs :func:`sweep`
-class _CallableModule(types.ModuleType):
-    def __call__(self, *args, **kwargs):
-        return sweep(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
+sys.modules[__name__].__class__ = _CallableModule  # folmi.sweep(...) runs sweep()

@@ -287,14 +287,6 @@ def commit_after_stdout(out: Outputs) -> None:
     out.commit()
 
 
-def write_output(path: str | None, text: str, option: str) -> None:
-    """One output file (atomically for a regular file); a write error (disk full, a file
-    made read-only meanwhile ...) is an InputError naming the option."""
-    out = Outputs()
-    out.add(path, text, option)
-    out.commit()
-
-
 # ------------------------------------------------------------------------ resource limits
 
 
@@ -392,7 +384,7 @@ def result_json(plant: IntervalPlant, **parts) -> dict:
 
 
 def write_json(path: str | None, obj: dict, option: str = "--json") -> None:
-    """:func:`write_output` of ``obj`` as indented JSON."""
+    """One JSON output (``obj`` indented), through :class:`Outputs`."""
     out = Outputs()
     out.add_json(path, obj, option)
     out.commit()
