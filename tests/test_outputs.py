@@ -529,3 +529,130 @@ def test_an_interrupt_during_start_up_is_one_line():
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and err == "folmi: interrupted\n", err
+
+
+# --- issue 28, the remaining items: plot sweep and plot bode bounded, a FIFO closed early ---
+
+def _sweep_csv(path, cells) -> None:
+    """A results file of folmi sweep with one row per (order, scale, alpha) in ``cells``."""
+    import csv
+
+    from folmi.sweep import COLUMNS
+
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS)
+        for order, scale, alpha in cells:
+            row = dict.fromkeys(COLUMNS, "")
+            row.update(plant="p.toml", plant_name="small", task="design", order=str(order),
+                       method="auto", scale=repr(scale), alpha=repr(alpha), seed="0",
+                       verdict="certified", worst_margin="0.1")
+            w.writerow([row[c] for c in COLUMNS])
+
+
+@pytest.mark.parametrize("cells, problem", [
+    ([(i % 2, 0.5 + i * 1e-3, 0.8) for i in range(5000)], "5,000 values of scale"),
+    ([(0, 0.5 + i * 0.01, 0.5 + j * 0.01) for i in range(60) for j in range(40)],
+     "2,400 cells (60 scale × 40 alpha × 1 panels)"),
+])
+def test_plot_sweep_refuses_a_map_too_large_before_drawing(tmp_path, capsys, cells, problem):
+    """plot sweep on 5,000 rows took > 110 s and 1.2 GB: the map's size is checked first."""
+    pytest.importorskip("dask.distributed")
+    from folmi.cli.plot import MAP_MAX_CELLS, MAP_MAX_VALUES
+
+    out = tmp_path / "s.csv"
+    _sweep_csv(out, cells)
+    line = refused(["plot", "sweep", out, "-o", tmp_path / "m.png"], capsys, "s.csv", problem)
+    assert f"at most {MAP_MAX_VALUES}" in line or f"at most {MAP_MAX_CELLS:,}" in line
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.csv"]
+
+
+def test_plot_sweep_draws_a_repeated_cell_once(tmp_path, capsys, monkeypatch):
+    """20,000 repeated rows hung plot sweep (one patch and one text per row): a cell with
+    several rows is drawn once, with its last row (as the sweep's printed map)."""
+    pytest.importorskip("dask.distributed")
+    import folmi.plotting
+
+    out = tmp_path / "s.csv"
+    _sweep_csv(out, [(0, 1.0, 0.8)] * 3000 + [(1, 1.0, 0.8)])
+    out.write_text(out.read_text().replace("certified,,,,,0.1,", "violated,,,,,-0.2,")
+                   .replace("violated,,,,,-0.2,", "certified,,,,,0.1,", 2999))  # last: V
+    figures = []
+    monkeypatch.setattr(folmi.plotting, "save_figure",
+                        lambda fig, path, dpi: figures.append(fig))
+    assert main(["plot", "sweep", str(out), "-o", str(tmp_path / "m.png")]) == 0
+    assert "3001 rows (2,999 repeated cells" in capsys.readouterr().out
+    panels = [ax for ax in figures[0].axes if ax.get_visible()]
+    assert [len(ax.patches) for ax in panels] == [1, 1]
+    assert [t.get_text() for t in panels[0].texts] == ["-0.200"]
+
+
+def test_plot_bode_on_huge_entries_ends_quickly(tmp_path, files, capsys):
+    """plot bode with 1e150 entries never ended: the loop's size is checked as verify does,
+    and a Nyquist grid that does not settle (rounding noise) is bounded."""
+    import time
+
+    import folmi
+    from folmi.frequency import nyquist_count
+
+    p, _, _ = files
+    huge = tmp_path / "huge.toml"
+    huge.write_text(SMALL_CONTROLLER.replace("D_C = [[-0.5]]", "D_C = [[1e150]]"))
+    refused(["plot", "bode", p, huge, "-o", tmp_path / "b.png"], capsys, "huge.toml",
+            "too large to analyse in double precision")
+    large = tmp_path / "large.toml"
+    large.write_text(SMALL_CONTROLLER.replace("D_C = [[-0.5]]", "D_C = [[1e50]]"))
+    ctrl = folmi.load_controller(large)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match="does not settle on a grid of"):
+        nyquist_count(folmi.load_plant(p), ctrl)
+    assert time.perf_counter() - start < 20
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["huge.toml", "k.toml", "large.toml",
+                                                          "p.json", "p.toml"]
+
+
+def _early_reader(fifo, got: list):
+    """A thread that opens ``fifo``, reads a few bytes once the writer sends them, closes."""
+    import select
+    import threading
+    import time
+
+    def read() -> None:
+        fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # at once, writer or not
+        try:
+            deadline = time.monotonic() + 60
+            while not got and time.monotonic() < deadline:
+                if select.select([fd], [], [], 0.2)[0]:
+                    chunk = os.read(fd, 16)
+                    if chunk:
+                        got.append(chunk)
+        finally:
+            os.close(fd)
+
+    t = threading.Thread(target=read, daemon=True)
+    t.start()
+    return t
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+@pytest.mark.parametrize("argv, shown", [
+    (["simulate", "{p}", "{k}", "--t-final", "10", "--steps", "3000", "--csv", "{fifo}",
+      "--json", "{d}/s.json"], "--csv: {fifo}: cannot write (the FIFO's reader closed it"),
+    (["plot", "bode", "{p}", "{k}", "-o", "{fifo}", "--members", "none"],
+     "{fifo}: cannot write: the FIFO's reader closed it"),
+])
+def test_an_output_fifo_closed_early_is_one_line_exit_2(tmp_path, files, capsys, argv, shown):
+    """A FIFO output whose reader exits early ended with exit 141 and no message (plot)."""
+    p, k, _ = files
+    fifo = tmp_path / "out.svg"
+    os.mkfifo(fifo)
+    got: list = []
+    reader = _early_reader(fifo, got)
+    fill = {"p": p, "k": k, "fifo": fifo, "d": tmp_path}
+    line = refused([a.format(**fill) for a in argv], capsys, shown.format(**fill),
+                   "the output is incomplete")
+    reader.join(10)
+    assert got and len(got[0]) <= 16  # the reader did get the start of the output
+    assert " of " in line and "bytes" in line
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["k.toml", "out.svg", "p.json",
+                                                          "p.toml"]

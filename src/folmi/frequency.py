@@ -63,6 +63,8 @@ PHASE_STEP = 0.3  # rad: the Nyquist grid is refined until arg and log|.| change
 REFINE_ROUNDS = 40
 CHUNK = 128  # members sharing one refined Nyquist grid
 BISECT_STEPS = 44  # bisection steps in log ω for crossovers (2^-44 of a grid step)
+GRID_GROWTH, MIN_GRID_LIMIT = 16, 20_000  # the refined grid: at most max(16 x, 20,000) points
+NARROWEST = 1e-12  # relative width of a grid step that is not halved any more
 
 ControllerLike = Controller | control.LTI | None
 
@@ -444,6 +446,8 @@ def _refined_grid(loop: _Loop, omega: np.ndarray) -> tuple[np.ndarray, np.ndarra
     Returns (omega (P,), f = det(I + L) (K, P)).  Each interval where some member's arg f
     or log|f| changes by more than PHASE_STEP gets its (geometric) midpoint, up to
     REFINE_ROUNDS rounds.  The top end is extended until ‖L‖₂ < 0.5 for every member.
+    ValueError if the grid would grow beyond max(GRID_GROWTH times its start,
+    MIN_GRID_LIMIT) points: det(I + L) is then rounding noise (entries too large).
     """
     m = loop.plant.m
     w = np.concatenate([[0.0], omega[omega > 0]])
@@ -455,14 +459,22 @@ def _refined_grid(loop: _Loop, omega: np.ndarray) -> tuple[np.ndarray, np.ndarra
         w = np.concatenate([w, top])
     with np.errstate(all="ignore"):
         f = np.linalg.det(np.eye(m) + loop(w[None]))
+    limit = max(GRID_GROWTH * w.size, MIN_GRID_LIMIT)
     for _ in range(REFINE_ROUNDS):
         with np.errstate(all="ignore"):
             ratio = f[:, 1:] / f[:, :-1]
             bad = (np.abs(np.angle(ratio)) > PHASE_STEP) | \
                 (np.abs(np.log(np.abs(ratio))) > PHASE_STEP) | ~np.isfinite(ratio)
+        bad &= w[1:] > w[:-1] * (1 + NARROWEST)  # no midpoint between neighbouring doubles
         idx = np.flatnonzero(np.any(bad, axis=0))
         if idx.size == 0:
             break
+        if w.size + idx.size > limit:  # rounding noise: halving the steps does not help
+            raise ValueError(
+                f"det(I + L(jω)) does not settle on a grid of {limit:,} frequencies (near "
+                f"ω = {w[idx[0]]:.3g}): it varies faster than double precision resolves, "
+                "the loop's entries are too large or too far apart in scale for a "
+                "frequency-domain analysis")
         lo, hi = w[idx], w[idx + 1]
         mid = np.where(lo > 0, np.sqrt(lo * hi), hi / 10)
         with np.errstate(all="ignore"):
@@ -505,6 +517,9 @@ def _count(plant, As, Bs, names, ctrl, w0) -> tuple[list[NyquistCount], np.ndarr
     """Nyquist counts of the members, the refined grid and the loop evaluator."""
     loop = _Loop(plant, As, Bs, ctrl)
     w, f = _refined_grid(loop, w0)
+    if np.any(np.isnan(f)):
+        raise ValueError("det(I + L(jω)) is not a number on the grid: it overflows double "
+                         "precision (the loop's entries are too large)")
     if not np.all(np.isfinite(f)) or np.any(f == 0):
         raise ValueError("det(I + L(jω)) is zero or infinite on the grid: a mode lies on the "
                          "stability boundary (e.g. an eigenvalue at 0)")

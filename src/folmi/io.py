@@ -240,7 +240,7 @@ def _qmatrix(value: Any, src: str, key: str,
                 raise InputError(src, key, f"non-numeric entry {_short(x)}")
             if not _finite(x):
                 raise InputError(src, key, f"non-finite entry {_short(x)} (NaN, Inf or too large)")
-            if abs(x) > MAX_ENTRY:
+            if abs(float(x)) > MAX_ENTRY:  # 1e150 as written is the double 1e150
                 raise InputError(src, key, f"entry {float(x):.3g} too large (|entry| <= "
                                  f"{MAX_ENTRY:.0e}: larger values overflow double precision)")
     shape = (len(value), widths.pop())
@@ -511,7 +511,8 @@ def output_problem(path: str | os.PathLike) -> str | None:
 
 
 def _write_in_place(path: str, data: bytes, mode: int) -> None:
-    """Write to a character device or FIFO without replacing it; a FIFO needs a reader."""
+    """Write to a character device or FIFO without replacing it; a FIFO needs a reader.
+    A reader that closes early is an OSError (EPIPE) naming ``path``."""
     flags = os.O_WRONLY | getattr(os, "O_NOCTTY", 0) | getattr(os, "O_NONBLOCK", 0)
     try:
         fd = os.open(path, flags)
@@ -523,8 +524,13 @@ def _write_in_place(path: str, data: bytes, mode: int) -> None:
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)  # writes may wait for the reader, the open did not
         view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view):]
+        try:
+            while view:
+                view = view[os.write(fd, view):]
+        except BrokenPipeError:  # the reader went away: name the file, not standard output
+            raise OSError(errno.EPIPE, f"the FIFO's reader closed it after "
+                          f"{len(data) - len(view):,} of {len(data):,} bytes: the output is "
+                          "incomplete", path) from None
     finally:
         os.close(fd)
 

@@ -58,11 +58,26 @@ STATE_STYLES = ["-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3))]
 
 
 FIGURE_FORMATS = _FORMATS
+MAX_PIXELS = 10**8  # a PNG of at most 100 million pixels (400 MB while it is drawn)
+MAX_SIDE = 2**16 - 1  # pixels on one side (matplotlib's Agg refuses more)
+
+
+def check_pixels(fig: Figure, dpi: float, fmt: str = "png") -> None:
+    """ValueError if ``fig`` at ``dpi`` would be a raster image too large to draw (more than
+    MAX_PIXELS pixels or MAX_SIDE on a side); vector formats are not rasterised."""
+    if fmt != "png":
+        return
+    w, h = (float(v) * float(dpi) for v in fig.get_size_inches())
+    if w * h > MAX_PIXELS or max(w, h) > MAX_SIDE:
+        raise ValueError(f"the figure would be {w:,.0f} x {h:,.0f} pixels at {dpi:g} dpi, "
+                         f"more than a PNG is drawn with (at most {MAX_PIXELS / 1e6:.0f} "
+                         f"million pixels, {MAX_SIDE:,} on a side): lower the dpi")
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: float = 150) -> None:
     """Save ``fig`` to ``path`` (PNG, SVG or PDF by the suffix), atomically, with the one
-    writer of :mod:`folmi.io` (a device or FIFO is written in place, never replaced)."""
+    writer of :mod:`folmi.io` (a device or FIFO is written in place, never replaced).
+    ValueError for an unknown suffix or a PNG too large (:func:`check_pixels`)."""
     import io as _io
 
     from .io import write_bytes_atomic
@@ -71,6 +86,7 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: float = 150) -> None:
     fmt = FIGURE_FORMATS.get(p.suffix.lower())
     if fmt is None:
         raise ValueError(f"unknown figure type {p.suffix!r} (use .png, .svg or .pdf)")
+    check_pixels(fig, dpi, fmt)
     buf = _io.BytesIO()
     fig.savefig(buf, format=fmt, dpi=dpi)
     write_bytes_atomic(p, buf.getvalue())

@@ -119,9 +119,10 @@ def text(value, name: str) -> str:
     return value
 
 
-def loop_magnitude(plant, controller) -> None:
-    """InputError if the closed loop's entries (every block of eq. 20: A + B D_C C, B C_C,
-    B_C C, A_C) could pass 1e150, where double precision cannot analyse them."""
+def loop_magnitude(plant, controller, src: str = "plant/controller") -> None:
+    """InputError (naming ``src``) if the closed loop's entries (every block of eq. 20:
+    A + B D_C C, B C_C, B_C C, A_C) could pass 1e150, where double precision cannot
+    analyse them."""
     from .defaults import MAX_ENTRY
     from .errors import InputError
 
@@ -136,5 +137,5 @@ def loop_magnitude(plant, controller) -> None:
     with np.errstate(over="ignore", invalid="ignore"):
         est = a + width**2 * b * k * c + k
     if not np.isfinite(est) or est > MAX_ENTRY:
-        raise InputError("plant/controller", "", "entries too large to analyse in double "
+        raise InputError(src, "", "entries too large to analyse in double "
                          f"precision (closed-loop entries up to about {est:.3g})")

@@ -103,7 +103,11 @@ def main(argv: list[str] | None = None) -> int:
     except _BadOptionValue as exc:
         print(exc, file=sys.stderr, flush=True)
         return 2
-    except BrokenPipeError:  # e.g. `folmi verify ... | head`: quiet, as a SIGPIPE would be
+    except BrokenPipeError as exc:
+        if exc.filename is not None:  # an output file (a FIFO) whose reader closed it early
+            _say(command, f"{exc.filename}: cannot write: {exc.strerror or exc}")
+            return 2
+        # standard output, e.g. `folmi verify ... | head`: quiet, as a SIGPIPE would be
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
     except OSError as exc:  # a file problem that the checks before computing did not foresee

@@ -30,6 +30,11 @@ from .simulate import parse_vector as _parse_vector
 
 search_vertex_int = int_option(1, DEFAULT_VERTEX_LIMIT)
 MAX_LABEL = 80  # characters of a legend name
+# folmi plot sweep: the map draws one cell per grid point (about 8 ms each, measured on a
+# 2-core machine) on a figure that grows with the grid; larger maps are refused up front
+MAP_MAX_CELLS = 2_000  # x values × y values × panels
+MAP_MAX_VALUES = 100  # values on one axis
+MAP_MAX_ROWS = 200_000  # rows of a results file (read at about 20,000 a second)
 
 
 def _add_output_options(p: argparse.ArgumentParser) -> None:
@@ -116,6 +121,7 @@ def register(sub) -> None:
 
     from .sweep import register_plot  # folmi plot sweep: the robustness map of folmi sweep
     register_plot(what)
+    what.choices["sweep"].set_defaults(func=detached(run_sweep_map))  # bounded, see below
 
 
 def detached(run):
@@ -143,6 +149,16 @@ def _check_common(args) -> None:
         raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
 
 
+def _check_magnitude(plant, ctrls, paths) -> None:
+    """InputError (before computing) if a loop's entries could pass 1e150, where double
+    precision overflows (:func:`folmi.validate.loop_magnitude`, as verify checks)."""
+    from .. import validate
+
+    for ctrl, path in zip(ctrls, paths, strict=True):
+        if ctrl is not None:
+            validate.loop_magnitude(plant, ctrl, path)
+
+
 def parse_vector(text: str | None, option: str, n: int) -> np.ndarray | None:
     """n numbers separated by commas or spaces (:func:`folmi.cli.simulate.parse_vector`);
     InputError otherwise."""
@@ -159,7 +175,10 @@ def _save(result_ax, args) -> None:
     fig = result_ax.figure
     if args.title:
         result_ax.set_title(args.title)
-    save_figure(fig, args.output, dpi=args.dpi)
+    try:
+        save_figure(fig, args.output, dpi=args.dpi)
+    except ValueError as exc:  # a figure too large for its pixels
+        raise InputError("--dpi", "", str(exc)) from None
     print(f"folmi plot {args.figure}: wrote {show(args.output)}")
 
 
@@ -171,6 +190,7 @@ def run_eigenvalues(args) -> int:
         raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant) if args.controller else None
+    _check_magnitude(plant, [ctrl], [args.controller])
     if ctrl is None and args.no_open_loop:
         raise InputError("--no-open-loop", "", "needs a controller file")
     try:
@@ -195,6 +215,7 @@ def run_response(args) -> int:
         raise InputError("--steps", "", f"must be >= 1, got {args.steps}")
     plant = load_plant(args.plant)
     ctrls = [load_controller(path, plant) for path in args.controllers]
+    _check_magnitude(plant, ctrls, args.controllers)
     x0 = parse_vector(args.x0, "--x0", plant.n)
     dx0 = parse_vector(args.dx0, "--dx0", plant.n)
     if args.member != "worst":  # check the syntax now (worst is searched per controller)
@@ -245,6 +266,7 @@ def run_bode(args) -> int:
     omega = _omega_range(args.omega, args.points)
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant) if args.controller else None
+    _check_magnitude(plant, [ctrl], [args.controller])
     loop = args.loop or ("open" if ctrl is not None else "plant")
     if loop != "plant" and ctrl is None:
         raise InputError("--loop", "", f"loop {loop!r} needs a controller file")
@@ -292,4 +314,78 @@ def run_bode(args) -> int:
                 print(f"    {gm} ({wg.member}), {pm} ({wp.member}), min |1 + L| "
                       f"{ws.stability_margin:.4g} ({ws.member})")
     _save(res.axes[0], args)
+    return 0
+
+
+# --- folmi plot sweep: the robustness map, its cost bounded before drawing -----------------
+
+def _count_rows(path: str) -> None:
+    """InputError if the results file has more than MAP_MAX_ROWS rows (a CSV's lines are
+    counted before they are parsed; the reader takes regular files of at most 16 MB)."""
+    from ..io import read_limited
+
+    if Path(path).suffix.lower() != ".csv" or not Path(path).is_file():
+        return  # parquet, or no file: read_results says what is wrong
+    rows = read_limited(path).count(b"\n") - 1
+    if rows > MAP_MAX_ROWS:
+        raise InputError(path, "", f"{rows:,} rows, more than a map reads (at most "
+                         f"{MAP_MAX_ROWS:,})")
+
+
+def map_cells(df, x: str, y: str, facets: list[str]) -> tuple[object, int, int, int]:
+    """(the rows drawn, x values, y values, panels) of the map of ``df``: one row per cell,
+    the last one of the file where a cell has several (the one drawn on top, as the
+    sweep's printed map shows)."""
+    col = {"plant": "plant_name"}
+    keys = [col.get(a, a) for a in (x, y, *facets)]
+    drawn = df.drop_duplicates(subset=keys, keep="last")
+    xs, ys = drawn[keys[0]].nunique(dropna=False), drawn[keys[1]].nunique(dropna=False)
+    panels = len(drawn.drop_duplicates(subset=keys[2:])) if keys[2:] else 1
+    return drawn, xs, ys, panels
+
+
+def check_map_size(src: str, x: str, y: str, xs: int, ys: int, panels: int) -> None:
+    """InputError naming ``src`` if the map would have more than MAP_MAX_VALUES values on an
+    axis or more than MAP_MAX_CELLS cells."""
+    for axis, count in ((x, xs), (y, ys)):
+        if count > MAP_MAX_VALUES:
+            raise InputError(src, "", f"{count:,} values of {axis}, more than a map shows "
+                             f"(at most {MAP_MAX_VALUES} on an axis): plot a part of the "
+                             "results, or choose other axes with --x and --y")
+    cells = xs * ys * panels
+    if cells > MAP_MAX_CELLS:
+        raise InputError(src, "", f"the map would have {cells:,} cells ({xs} {x} × {ys} {y} × "
+                         f"{panels} panels), more than it draws (at most {MAP_MAX_CELLS:,}): "
+                         "plot a part of the results")
+
+
+def run_sweep_map(args) -> int:
+    """``folmi plot sweep``: :func:`folmi.cli.sweep.run_plot` with its cost bounded (rows,
+    cells and values per axis checked before anything is drawn; repeated cells drawn once)."""
+    from ..plotting import save_figure
+    from ..sweep import check_out, choose_axes, plot_sweep, read_results, require_dask
+    from .sweep import FIGURE_TYPES
+
+    path = check_out(args.output, "--output", FIGURE_TYPES)
+    check_outputs([(args.output, "--output")], inputs=[args.results])
+    if args.x is not None and args.x == args.y:
+        raise InputError("--y", "", f"must differ from --x ({args.x})")
+    require_dask()
+    _count_rows(args.results)
+    df = read_results(args.results)
+    if len(df) == 0:
+        raise InputError(args.results, "", "no rows to plot")
+    x, y, facets = choose_axes(df, args.x, args.y)
+    drawn, xs, ys, panels = map_cells(df, x, y, facets)
+    check_map_size(args.results, x, y, xs, ys, panels)
+    fig = plot_sweep(drawn.reset_index(drop=True), x, y, title=args.title)
+    try:
+        save_figure(fig, path, dpi=args.dpi)  # the one atomic writer
+    except ValueError as exc:  # a figure too large for its pixels
+        raise InputError("--dpi", "", str(exc)) from None
+    shown = sum(ax.get_visible() for ax in fig.axes)
+    repeated = len(df) - len(drawn)
+    note = f" ({repeated:,} repeated cells: the last row of each drawn)" if repeated else ""
+    print(f"folmi plot sweep: {len(df)} rows{note}; x {x}, y {y}, {shown} "
+          f"panel{'s' * (shown != 1)} ({', '.join(facets)}); wrote {show(args.output)}")
     return 0
