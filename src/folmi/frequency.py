@@ -149,6 +149,8 @@ def members(
 
 def _int(text: str, spec: str, what: str) -> int:
     try:
+        if not text.isascii():  # int() also takes '٣'
+            raise ValueError
         return int(text)
     except ValueError:
         raise ValueError(f"{what} must be an integer: {spec!r}") from None

@@ -137,5 +137,7 @@ def loop_magnitude(plant, controller, src: str = "plant/controller") -> None:
     with np.errstate(over="ignore", invalid="ignore"):
         est = a + width**2 * b * k * c + k
     if not np.isfinite(est) or est > MAX_ENTRY:
-        raise InputError(src, "", "entries too large to analyse in double "
-                         f"precision (closed-loop entries up to about {est:.3g})")
+        raise InputError(src, "", "entries too large to analyse in double precision "
+                         f"(closed-loop entries up to about {est:.3g}: plant entries up to "
+                         f"{max(a, top(plant.B.lower, plant.B.upper), top(plant.C)):.3g}, "
+                         f"controller entries up to {k:.3g})")

@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 
 from ..errors import InputError, printable
 
@@ -96,7 +97,11 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         command = f" {args.command}"
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            # numpy's overflow / invalid-value warnings name folmi's source lines, not the
+            # input: the commands check their results and say what went wrong in one line
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args.func(args))
     except InputError as exc:
         _say(command, str(exc))
         return 2

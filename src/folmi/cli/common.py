@@ -120,6 +120,15 @@ def float_option(low: float | None = None, high: float | None = None, low_open: 
     return parse
 
 
+def spec_option(text: str) -> str:
+    """An argparse ``type=`` for a member or family name (nominal, vertex:I, samples:N ...):
+    ASCII only, so that a count or index is in ASCII digits (int() also takes '٣')."""
+    if not text.isascii() or not text.isprintable():
+        raise argparse.ArgumentTypeError(f"expected ASCII letters and digits, got "
+                                         f"{printable(text[:40])!r}")
+    return text
+
+
 nonneg_int = int_option(0)
 positive_int = int_option(1)
 finite_float = float_option()

@@ -22,6 +22,7 @@ from .common import (
     samples_int,
     seed_int,
     show,
+    spec_option,
     steps_int,
     t_final_float,
 )
@@ -82,7 +83,7 @@ def register(sub) -> None:
     r.add_argument("plant", help="plant file (.toml or .json)")
     r.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="controller files")
     _add_output_options(r)
-    r.add_argument("--member", default="nominal", metavar="M",
+    r.add_argument("--member", default="nominal", metavar="M", type=spec_option,
                    help="nominal | vertex:I | worst | sample:SEED, as in folmi simulate "
                         "(default nominal); worst is the member with the smallest Matignon "
                         "margin found by verification, per controller")
@@ -104,7 +105,7 @@ def register(sub) -> None:
     b.add_argument("plant", help="plant file (.toml or .json)")
     b.add_argument("controller", nargs="?", help="controller file (optional: the plant only)")
     _add_output_options(b)
-    b.add_argument("--members", default="vertices", metavar="M",
+    b.add_argument("--members", default="vertices", metavar="M", type=spec_option,
                    help="family of the envelope: vertices (default), samples:N or none")
     b.add_argument("--loop", choices=["open", "closed", "plant", "controller", "sensitivity",
                                       "complementary"],
@@ -149,14 +150,14 @@ def _check_common(args) -> None:
         raise InputError("--samples", "", f"must be >= 0, got {args.samples}")
 
 
-def _check_magnitude(plant, ctrls, paths) -> None:
+def _check_magnitude(plant, ctrls, plant_path: str, paths) -> None:
     """InputError (before computing) if a loop's entries could pass 1e150, where double
     precision overflows (:func:`folmi.validate.loop_magnitude`, as verify checks)."""
     from .. import validate
 
     for ctrl, path in zip(ctrls, paths, strict=True):
         if ctrl is not None:
-            validate.loop_magnitude(plant, ctrl, path)
+            validate.loop_magnitude(plant, ctrl, f"{plant_path}, {path}")
 
 
 def parse_vector(text: str | None, option: str, n: int) -> np.ndarray | None:
@@ -190,7 +191,7 @@ def run_eigenvalues(args) -> int:
         raise InputError("--vertex-limit", "", f"must be >= 1, got {args.vertex_limit}")
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant) if args.controller else None
-    _check_magnitude(plant, [ctrl], [args.controller])
+    _check_magnitude(plant, [ctrl], args.plant, [args.controller])
     if ctrl is None and args.no_open_loop:
         raise InputError("--no-open-loop", "", "needs a controller file")
     try:
@@ -215,7 +216,7 @@ def run_response(args) -> int:
         raise InputError("--steps", "", f"must be >= 1, got {args.steps}")
     plant = load_plant(args.plant)
     ctrls = [load_controller(path, plant) for path in args.controllers]
-    _check_magnitude(plant, ctrls, args.controllers)
+    _check_magnitude(plant, ctrls, args.plant, args.controllers)
     x0 = parse_vector(args.x0, "--x0", plant.n)
     dx0 = parse_vector(args.dx0, "--dx0", plant.n)
     if args.member != "worst":  # check the syntax now (worst is searched per controller)
@@ -266,7 +267,7 @@ def run_bode(args) -> int:
     omega = _omega_range(args.omega, args.points)
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant) if args.controller else None
-    _check_magnitude(plant, [ctrl], [args.controller])
+    _check_magnitude(plant, [ctrl], args.plant, [args.controller])
     loop = args.loop or ("open" if ctrl is not None else "plant")
     if loop != "plant" and ctrl is None:
         raise InputError("--loop", "", f"loop {loop!r} needs a controller file")

@@ -20,6 +20,7 @@ from .common import (
     int_option,
     positive_float,
     show,
+    spec_option,
 )
 
 # as in folmi.realization (not imported here: python-control loads on first use)
@@ -57,7 +58,7 @@ def register(sub) -> None:
                      help="grunwald-letnikov memory length in time units")
     mem.add_argument("--memory-steps", type=int_option(1, MAX_MEMORY_STEPS), metavar="L",
                      help=f"grunwald-letnikov memory in samples (default {DEFAULT_MEMORY_STEPS})")
-    p.add_argument("--check", default="vertices", metavar="M",
+    p.add_argument("--check", default="vertices", metavar="M", type=spec_option,
                    help="members on which the realised loop is checked by the Nyquist "
                         "criterion: vertices (default), samples:N, nominal or none")
     p.set_defaults(func=run)
@@ -110,6 +111,10 @@ def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     ctrl = load_controller(args.controller, plant)
     gl = args.method == "grunwald-letnikov"
+    if not gl and (band is None or args.check != "none"):  # the loop is used: its size too
+        from .. import validate
+
+        validate.loop_magnitude(plant, ctrl, f"{args.plant}, {args.controller}")
     if not gl and band is None:
         band = default_band(plant, ctrl)
     try:

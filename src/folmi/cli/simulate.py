@@ -24,6 +24,7 @@ from .common import (
     samples_int,
     seed_int,
     show,
+    spec_option,
     steps_int,
     t_final_float,
 )
@@ -70,6 +71,7 @@ def register(sub) -> None:
     p.add_argument(
         "--member",
         default="nominal",
+        type=spec_option,
         metavar="M",
         help="nominal | vertex:I | worst | sample:SEED (default nominal); worst is "
         "the member with the smallest Matignon margin found by verification",
@@ -153,9 +155,8 @@ def csv_text(res) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import warnings
-
-    warnings.simplefilter("ignore", RuntimeWarning)  # overflow is checked and reported once
+    # numpy's RuntimeWarnings are silenced by folmi.cli.main: overflow is checked and
+    # reported once
     if not math.isfinite(args.t_final) or args.t_final <= 0:
         raise InputError("--t-final", "", f"must be a finite number > 0, got {args.t_final}")
     if args.steps is not None and args.steps < 1:
