@@ -9,7 +9,10 @@ is computed in the run.  Output: ``report.md``, ``report.html`` (self-contained,
 embedded), ``figures/*.png``, ``json/*.json`` and ``results.json`` (all of it).
 
 Only the public API is used: :func:`folmi.design`, :func:`folmi.verify` and the JSON dicts
-of their results, :mod:`folmi.io`, :mod:`folmi.plotting` and :mod:`folmi.defaults`.
+of their results, :mod:`folmi.io`, :mod:`folmi.plotting` and :mod:`folmi.defaults`.  The
+run is inside :func:`folmi.synthesis.shared_work`: the ``paper`` design of the "paper"
+section and the ``paper`` attempt of method ``auto`` (with its verification) are one
+computation, not two.
 """
 
 from __future__ import annotations
@@ -525,6 +528,7 @@ def reproduce(
     best: str | None = "auto",
     examples: Sequence[int] | None = None,
     progress: Callable[[str], None] | None = None,
+    jobs: int = 1,
 ) -> ReproduceResult:
     """Regenerate Section 4 of the paper into ``outdir`` (created if missing).
 
@@ -534,9 +538,89 @@ def reproduce(
     :func:`folmi.design`; ``figure_samples`` random members (besides all vertices) appear in
     the eigenvalue figures; ``steps`` time steps in the responses.  ``best`` is the method
     of the "best found" section (None skips it).  ``examples`` selects examples by number
-    (default: both).
+    (default: both).  ``jobs=2`` draws the figures in a second process (started with
+    ``spawn``) while the next verifications and designs run; the files are the same as with
+    ``jobs=1``, where everything runs in this process.
     """
-    from . import __version__, design, plotting, verify  # plotting: matplotlib, fails early
+    from . import plotting  # matplotlib: fails early
+    from .synthesis import shared_work
+
+    if isinstance(jobs, bool) or jobs not in (1, 2):
+        raise ValueError(f"jobs must be 1 or 2, got {jobs!r}")
+    worker = _FigureWorker() if jobs == 2 else None
+    try:
+        with shared_work():
+            res = _reproduce(outdir, examples_dir, samples, seed, solver, vertex_limit,
+                             figure_samples, steps, dpi, best, examples, progress, plotting,
+                             worker)
+    except BaseException:
+        if worker is not None:
+            worker.terminate()
+        raise
+    if worker is not None:
+        worker.close()
+    return res
+
+
+def _ignore_interrupts() -> None:  # the figure process: Ctrl-C is the parent's to handle
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _figure_job(args: tuple) -> tuple[list[Figure], list[str]]:
+    """:func:`_figures` for one controller source, in the figure process: the figures and
+    the progress messages it would have printed."""
+    from . import plotting
+
+    messages: list[str] = []
+    with plotting.detached_figures():
+        figures = _figures(plotting, *args, say=messages.append)
+    return figures, messages
+
+
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class _FigureWorker:
+    """One process that draws figures while the caller goes on (:func:`reproduce`, jobs=2).
+
+    Its BLAS runs on one thread: two processes with a BLAS thread pool each oversubscribe
+    two cores (measured: 62 s of CPU instead of 47 s for the whole run)."""
+
+    def __init__(self) -> None:
+        import multiprocessing
+        import os
+
+        saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
+        os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))  # read by the new process
+        try:
+            self.pool = multiprocessing.get_context("spawn").Pool(
+                1, initializer=_ignore_interrupts)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def submit(self, args: tuple, done: Callable[[list[str]], None]):
+        return self.pool.apply_async(_figure_job, (args,), callback=lambda r: done(r[1]))
+
+    def close(self) -> None:
+        self.pool.close()
+        self.pool.join()
+
+    def terminate(self) -> None:
+        self.pool.terminate()
+        self.pool.join()
+
+
+def _reproduce(outdir, examples_dir, samples, seed, solver, vertex_limit, figure_samples,
+               steps, dpi, best, examples, progress, plotting, worker) -> ReproduceResult:
+    import threading
+
+    from . import __version__, design, verify
 
     t0 = time.perf_counter()
     chosen = _chosen(examples)
@@ -545,15 +629,22 @@ def reproduce(
     # source (eigenvalues, nominal and worst responses)
     total = len(chosen) * (1 + len(ORDERS) + n_runs * len(ORDERS) + 3 * (1 + n_runs))
     done = [0]
+    lock = threading.Lock()  # the figure process's messages arrive on another thread
 
     def say(msg: str) -> None:  # k/N, elapsed and a linear ETA
         if progress is None:
             return
-        done[0] += 1
-        el = time.perf_counter() - t0
-        eta = el / max(done[0] - 1, 1) * max(total - done[0] + 1, 0) if done[0] > 1 else None
-        progress(f"[{min(done[0], total)}/{total}, {el:.0f} s"
-                 + (f", about {eta:.0f} s left" if eta is not None else "") + f"] {msg}")
+        with lock:
+            done[0] += 1
+            el = time.perf_counter() - t0
+            eta = el / max(done[0] - 1, 1) * max(total - done[0] + 1, 0) if done[0] > 1 \
+                else None
+            progress(f"[{min(done[0], total)}/{total}, {el:.0f} s"
+                     + (f", about {eta:.0f} s left" if eta is not None else "") + f"] {msg}")
+
+    def said(messages: list[str]) -> None:
+        for m in messages:
+            say(m)
 
     if best is not None and best not in registered_methods():
         raise ValueError(f"unknown method {best!r}; available: {', '.join(registered_methods())}")
@@ -571,8 +662,15 @@ def reproduce(
         files.append(rel)
         return rel
 
-    examples_json, all_entries = [], {}
+    examples_json, all_entries, pending = [], {}, []
+
+    def figures_of(source: str, es: list[Entry]) -> None:  # jobs=2: drawn meanwhile
+        if worker is not None:
+            parts.append(worker.submit((ex, plant, {source: es}, out, figure_samples, steps,
+                                        dpi, samples, seed, vertex_limit, best), said))
+
     for pd in papers:
+        parts: list = []
         ex, plant, n = pd.ex, pd.plant, pd.ex.number
         tag = f"ex{n}"
         say(f"example {n}: open loop")
@@ -591,6 +689,7 @@ def reproduce(
                                           controller_file=str(pd.controller_paths[nc]),
                                           verification=v))
             entries["table"].append(e)
+        figures_of("table", entries["table"])
         runs = [("paper", "paper")] + ([("best", best)] if best is not None else [])
         for source, method in runs:
             entries[source] = []
@@ -612,22 +711,28 @@ def reproduce(
                     e.file = write_json(f"example-{n}-{source}-nc{nc}.json",
                                         _envelope(plant, pd.plant_path, **d))
                 entries[source].append(e)
-        with plotting.detached_figures():  # saved, then dropped: pyplot never holds them
-            figures = _figures(plotting, ex, plant, entries, out, figure_samples, steps, dpi,
-                               samples, seed, vertex_limit, best, say)
-        files += [f.path for f in figures]
+            figures_of(source, entries[source])
+        if worker is None:
+            with plotting.detached_figures():  # saved, then dropped: pyplot never holds them
+                parts = [_figures(plotting, ex, plant, entries, out, figure_samples, steps,
+                                  dpi, samples, seed, vertex_limit, best, say)]
         all_entries[e_open.key] = e_open
         for es in entries.values():
             for e in es:
                 all_entries[e.key] = e
+        pending.append((pd, e_open, entries, parts))
+    for pd, e_open, entries, parts in pending:  # the figures, in the order drawn
+        figures = [f for part in parts for f in (part if isinstance(part, list)
+                                                  else part.get()[0])]
+        files += [f.path for f in figures]
         examples_json.append({
-            "number": n,
-            "theorem": ex.theorem,
-            "plant": _plant_json(plant, pd.plant_path),
-            "open_loop": {"verification": v_open, "file": e_open.file},
+            "number": pd.ex.number,
+            "theorem": pd.ex.theorem,
+            "plant": _plant_json(pd.plant, pd.plant_path),
+            "open_loop": {"verification": e_open.verification, "file": e_open.file},
             **{source: [e.to_json() for e in es] for source, es in entries.items()},
             "figures": [{"file": f.path, "caption": f.caption, "alt": f.alt} for f in figures],
-            "errata": list(ex.errata),
+            "errata": list(pd.ex.errata),
         })
 
     seconds_compute = time.perf_counter() - t0

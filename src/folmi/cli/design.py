@@ -125,8 +125,13 @@ def print_result(r: DesignResult, shown: set | None = None) -> None:
                 print(line)
     if r.reduced_controller is not None:
         red = r.reduced_controller
+        met = r.details.get("reduced_spec_met")
+        same = "" if met is None else ("; certified for the same specification" + (
+            ": prefer it" if r.details.get("state_pads_decay") else "") if met else
+            "; its specification is not certified")
         print(f"  reduced: an equivalent controller of order {red.order}, "
-              f"D_C = {format_matrix(red.D_C)}")
+              f"D_C = {format_matrix(red.D_C)}{same}")
+
     if r.verification is not None:
         print_verification(r.verification)
     else:

@@ -47,8 +47,18 @@ def register(sub) -> None:
                    help="method of the 'best found' section (default auto; 'none' skips it)")
     p.add_argument("--example", type=int, action="append", choices=[1, 2],
                    help="only this example (repeatable; default both)")
+    p.add_argument("--jobs", type=int, choices=[1, 2], default=None,
+                   help="2: draw the figures in a second process while the designs run; 1: "
+                        "one process (default 2 on a machine with 2 or more cores)")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     p.set_defaults(func=run)
+
+
+def default_jobs() -> int:
+    """2 when this process may use two or more cores, else 1."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        (os.cpu_count() or 1)
+    return 2 if cores >= 2 else 1
 
 
 def _check_solver(solver: str) -> str:
@@ -120,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
     res = reproduce(out, examples_dir=examples, samples=args.samples, seed=args.seed,
                     solver=solver, vertex_limit=args.vertex_limit,
                     figure_samples=args.figure_samples, steps=args.steps, dpi=args.dpi,
-                    best=best, examples=args.example, progress=None if args.quiet else progress)
+                    best=best, examples=args.example, progress=None if args.quiet else progress,
+                    jobs=args.jobs or default_jobs())
     print(f"folmi reproduce: wrote {len(res.files)} files to {show(out)} in {res.seconds:.1f} s")
     for key, verdict in res.verdicts.items():
         print(f"  {key:<16} {verdict}")

@@ -19,8 +19,10 @@ from .common import gain_ok, validate_order
 from .options import DesignOptions
 from .registry import METHODS, get_method, register
 from .result import Attempt, DesignResult
+from .shared import design_once, shared_work, verify_once
 
-__all__ = ["METHODS", "register", "design", "DesignResult", "DesignOptions", "Attempt"]
+__all__ = ["METHODS", "register", "design", "DesignResult", "DesignOptions", "Attempt",
+           "shared_work"]
 
 
 def shift_plant(plant: IntervalPlant, decay: float) -> IntervalPlant:
@@ -39,7 +41,8 @@ def _unshift(c: Controller | None, decay: float) -> Controller | None:
     return Controller(c.A_C - decay * np.eye(c.order), c.B_C, c.C_C, c.D_C)
 
 
-def _run(plant: IntervalPlant, order: int, func, opts: DesignOptions) -> DesignResult:
+def _run(plant: IntervalPlant, order: int, func, opts: DesignOptions,
+         name: str = "") -> DesignResult:
     """One design with every specification: δ by the method, σ by the shifted plant."""
     sub = opts.with_(decay=0.0, objective="first")
     if opts.decay and opts.initial is not None:
@@ -48,7 +51,8 @@ def _run(plant: IntervalPlant, order: int, func, opts: DesignOptions) -> DesignR
         sub = sub.with_(initial=[Controller(c.A_C + opts.decay * np.eye(c.order), c.B_C,
                                             c.C_C, c.D_C) if c.order else c
                                  for c in _as_list(opts.initial)])
-    result = func(shift_plant(plant, opts.decay), order, sub)
+    result = design_once(name or getattr(func, "__name__", ""), func,
+                         shift_plant(plant, opts.decay), order, sub)
     if opts.decay:
         result.controller = _unshift(result.controller, opts.decay)
         result.verification = None  # it was on the shifted plant: verify the real one
@@ -91,7 +95,7 @@ def evaluate_spec(plant: IntervalPlant, result: DesignResult, opts: DesignOption
 
 def _finish(plant, result: DesignResult, opts: DesignOptions) -> DesignResult:
     if result.controller is not None and result.verification is None:
-        result.verification = verify(plant, result.controller, **_verify_kw(opts))
+        result.verification = verify_once(plant, result.controller, **_verify_kw(opts))
     result.spec = evaluate_spec(plant, result, opts)
     for name, sp in result.spec.items():
         if not sp["met"]:
@@ -102,13 +106,48 @@ def _finish(plant, result: DesignResult, opts: DesignOptions) -> DesignResult:
     if c is not None and c.order:
         red = c.minimal()
         if red.order < c.order:
-            v = verify(plant, red, **_verify_kw(opts))
+            v = verify_once(plant, red, **_verify_kw(opts))
             if v.verdict == result.verdict:
                 result.reduced_controller = red
                 result.warn(f"the controller of order {c.order} is not minimal: an "
                             f"equivalent controller of order {red.order} has the same verdict "
                             f"({v.verdict}); see reduced_controller")
+                _reduced_spec(plant, result, red, opts)
     return result
+
+
+def _reduced_spec(plant: IntervalPlant, result: DesignResult, red: Controller,
+                  opts: DesignOptions) -> None:
+    """D22: is the lower-order equivalent certified for the same specifications
+    (``details["reduced_spec_met"]``)?  And when a decay rate σ was asked for and the
+    controller's only dynamics are decoupled poles (it reduces to a static gain), say that
+    the state only pads the decay: the design for A + σI puts a decoupled mode near −σ,
+    which adds an eigenvalue at least σ to the left and nothing else
+    (``details["decoupled_poles"]``, ``details["state_pads_decay"]``)."""
+    c = result.controller
+    met = None
+    if opts.stability_margin or opts.decay or opts.gain_bound is not None:
+        met = True
+        if opts.stability_margin or opts.decay:
+            met = verify_once(plant, red, stability_margin=opts.stability_margin,
+                              decay=opts.decay, **{**_verify_kw(opts), "budget": BRANCH_BUDGET}
+                              ).verdict == Verdict.CERTIFIED
+        met = met and gain_ok(red.gain_norm(), opts.gain_bound)
+        result.details["reduced_spec_met"] = bool(met)
+    if not (opts.decay and red.order == 0):
+        return
+    poles = np.sort_complex(np.linalg.eigvals(c.A_C))
+    result.details["decoupled_poles"] = [[float(z.real), float(z.imag)] for z in poles]
+    result.details["state_pads_decay"] = True
+    where = ", ".join(format(float(z.real), ".4g") if abs(z.imag) <= 1e-12 * abs(z)
+                      else f"{z.real:.4g}{z.imag:+.4g}j" for z in poles)
+    what = "is a decoupled pole" if len(poles) == 1 else "are decoupled poles"
+    gain = "[" + "  ".join(format(float(x), ".4g") for x in np.ravel(red.D_C)) + "]"
+    text = (f"the controller's only dynamics {what} at {where} (decay sigma = {opts.decay:g} "
+            "asked for): the state only pads the decay rate, it adds that eigenvalue to the "
+            f"loop and nothing else; the static controller D_C = {gain} (reduced_controller) ")
+    result.warn(text + ("is certified for the same specification: prefer it" if met else
+                        "has the same verdict but its specification is not certified"))
 
 
 def design(plant: IntervalPlant, order: int, method: str = "auto", **options) -> DesignResult:
@@ -133,11 +172,11 @@ def design(plant: IntervalPlant, order: int, method: str = "auto", **options) ->
     func = get_method(method)
     t0 = time.perf_counter()
     if opts.objective == "first":
-        result = _finish(plant, _run(plant, order, func, opts), opts)
+        result = _finish(plant, _run(plant, order, func, opts, method), opts)
     else:
         from .objectives import optimise
 
-        result = optimise(plant, order, func, opts, lambda p, o: _finish(p, _run(p, order, func,
-                                                                                 o), o))
+        result = optimise(plant, order, func, opts,
+                          lambda p, o: _finish(p, _run(p, order, func, o, method), o))
     result.seconds = time.perf_counter() - t0
     return result

@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import time
 
-from ..defaults import AUTO_TIME_LIMIT, DESIGN_BRANCH_BUDGET
+from ..defaults import DESIGN_BRANCH_BUDGET
 from ..lmi import check_solver
 from ..models import IntervalPlant
-from ..stability import Verdict, Verification, verify
+from ..stability import Verdict, Verification
 from .common import gain_ok, resolve, shifted_plant, validate_order
-from .options import DesignOptions
+from .options import AUTO_STEPS, DesignOptions
 from .registry import METHODS, get_method, register
 from .result import Attempt, DesignResult
+from .shared import design_once, verify_once
 
 __all__ = ["design_auto", "DEFAULT_SEQUENCE"]
 
@@ -33,8 +34,9 @@ def design_auto(plant: IntervalPlant, order: int, opts: DesignOptions | None = N
     """Try ``methods`` in order; return the first controller certified with the goals.
 
     Goals: ``stability_margin`` δ (radians), ``gain_bound`` on ‖[[D_C, C_C], [B_C, A_C]]‖₂.
-    ``samples``, ``seed`` and ``vertex_limit`` go to every verification; ``time_limit``
-    (default 30 s) bounds the iterative attempt.
+    ``samples``, ``seed`` and ``vertex_limit`` go to every verification; ``max_steps``
+    (default :data:`~folmi.synthesis.options.AUTO_STEPS` LMI steps) bounds the iterative
+    attempt, and ``time_limit`` too if given (seconds: then the result depends on timing).
     """
     opts = resolve(opts, kwargs)
     t0 = time.perf_counter()
@@ -58,20 +60,19 @@ def design_auto(plant: IntervalPlant, order: int, opts: DesignOptions | None = N
         opts.say(f"auto: [{k}/{len(methods)}] trying {name} (n_c = {order}, "
                  f"{time.perf_counter() - t0:.1f} s so far)")
         initial = [r.controller for r, _, _ in tried if r.controller is not None]
-        sub = opts.with_(initial=initial, one_shot=(),
-                         time_limit=opts.time_limit or AUTO_TIME_LIMIT) \
+        sub = opts.with_(initial=initial, one_shot=(), max_steps=opts.max_steps or AUTO_STEPS) \
             if name == "iterative" else opts
         try:
-            res = get_method(name)(plant, order, sub)
+            res = design_once(name, get_method(name), plant, order, sub)
         except ValueError as exc:
             attempts.append(Attempt(name, "skipped", seconds=time.perf_counter() - ta,
                                     note=str(exc)))
             continue
         v = vm = None
         if res.controller is not None:
-            v = verify(plant, res.controller, **vkw)
+            v = verify_once(plant, res.controller, **vkw)
             if opts.stability_margin and v.verdict == Verdict.CERTIFIED:
-                vm = verify(shifted, res.controller, **vkw)
+                vm = verify_once(shifted, res.controller, **vkw)
         res.verification = v
         g = res.gain_norm
         ok = v is not None and v.verdict == Verdict.CERTIFIED and gain_ok(g, opts.gain_bound) \

@@ -13,7 +13,15 @@ from dataclasses import dataclass, field, fields, replace
 
 from .. import defaults
 
-__all__ = ["DesignOptions", "Progress"]
+__all__ = ["DesignOptions", "Progress", "ITERATIVE_STEPS", "AUTO_STEPS"]
+
+# LMI steps (P-, K- and joint steps) of method "iterative" on its own and inside "auto".
+# Budgets in steps, not seconds: a design's result then depends on its inputs alone, not on
+# the machine's load (the former time limits, 60 s and 30 s, gave different controllers on a
+# loaded machine).  A direct search takes at most about 190 steps (max_iter 60, three steps
+# an iteration, the screening P-steps); a level of the radius continuation at most 46.
+ITERATIVE_STEPS = 300
+AUTO_STEPS = 120
 
 Progress = Callable[[str], None] | None
 
@@ -30,9 +38,13 @@ class DesignOptions:
     One-shot LMIs ("paper", "exact", "scaled", "vertex"):
     ``margin`` (LMI ≼ −margin·I with P ≽ I), ``exact`` (exact recovery constraints),
     ``lmi_objective``, ``compressed`` ("paper"), ``multiplier`` ("scaled"),
-    ``cut_initial`` / ``cut_add`` / ``max_rounds`` ("vertex").  "iterative": ``initial``,
-    ``search``, ``one_shot``, ``restarts``, ``max_iter``, ``stall``, ``time_limit``,
-    ``reg``, ``step``, ``screen``, ``homotopy``.  "auto": ``methods``, ``time_limit``.
+    ``cut_initial`` / ``cut_add`` / ``max_rounds`` / ``direct`` ("vertex"; ``direct=False``
+    compiles each round with CVXPY even for Clarabel).  "iterative": ``initial``,
+    ``search``, ``one_shot``, ``restarts``, ``max_iter``, ``stall``, ``max_steps`` (LMI
+    steps; None: :data:`ITERATIVE_STEPS`, :data:`AUTO_STEPS` inside "auto"),
+    ``time_limit`` (seconds; None: no time limit, so that results do not depend on the
+    machine's speed), ``reg``, ``step``, ``screen``, ``homotopy``.  "auto": ``methods``,
+    ``max_steps``, ``time_limit`` (for its iterative attempt).
     """
 
     solver: str = defaults.SOLVER
@@ -50,6 +62,7 @@ class DesignOptions:
     lmi_objective: str | None = None  # None: the method's own default
     compressed: bool = True
     multiplier: str = "block"
+    direct: bool | None = None  # "vertex": None/True pass Clarabel's SDP directly, False CVXPY
     cut_initial: int = 16
     cut_add: int = 16
     max_rounds: int = 40
@@ -59,7 +72,8 @@ class DesignOptions:
     restarts: int = 4
     max_iter: int = 60
     stall: int = 3
-    time_limit: float | None = None  # None: the method's own default
+    max_steps: int | None = None  # None: the method's own default (ITERATIVE/AUTO_STEPS)
+    time_limit: float | None = None  # None: no time limit (results independent of timing)
     reg: float = 1e-3
     step: str = "auto"
     screen: int = 3
@@ -90,6 +104,9 @@ class DesignOptions:
                               or not math.isfinite(m) or not 0 < m <= defaults.MAX_LMI_MARGIN):
             raise ValueError(f"margin must be a finite number in (0, "
                              f"{defaults.MAX_LMI_MARGIN:g}], got {m!r}")
+        if self.max_steps is not None and (isinstance(self.max_steps, bool) or not isinstance(
+                self.max_steps, int) or self.max_steps < 1):
+            raise ValueError(f"max_steps must be an integer >= 1 or None, got {self.max_steps!r}")
         for name in ("samples", "vertex_limit", "cut_initial", "cut_add", "max_rounds",
                      "restarts", "max_iter", "stall", "screen"):
             v = getattr(self, name)
@@ -103,6 +120,8 @@ class DesignOptions:
         if self.time_limit is not None and not (isinstance(self.time_limit, int | float)
                                                 and self.time_limit > 0):
             raise ValueError(f"time_limit must be > 0 seconds, got {self.time_limit!r}")
+        if self.direct is not None and not isinstance(self.direct, bool):
+            raise ValueError(f"direct must be True, False or None, got {self.direct!r}")
         if self.multiplier not in ("block", "diagonal"):
             raise ValueError(f"multiplier must be 'block' or 'diagonal', got {self.multiplier!r}")
         if self.step not in ("auto", "joint", "alternate"):

@@ -2,22 +2,21 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from ...defaults import CERTIFY_T
 from ...uncertainty import scale_box
 from .seeds import seed_search
-from .steps import Problem
+from .steps import Budget, Problem
 
 __all__ = ["local_search", "homotopy"]
 
 
 
-def local_search(prob: Problem, K, X, t, bound, reg, step, max_iter, stall, deadline, say,
+def local_search(prob: Problem, K, X, t, bound, reg, step, max_iter, stall, say,
                   warnings_: list[str]):
-    """Steps from (K, X) with value t until t > CERTIFY_T, a stall, max_iter or deadline.
+    """Steps from (K, X) with value t until t > CERTIFY_T, a stall, max_iter or the end of
+    the problem's budget (:class:`~.steps.Budget`).
 
     Returns ((t, K, X) best, history, iterations, last solver status).
     """
@@ -25,8 +24,9 @@ def local_search(prob: Problem, K, X, t, bound, reg, step, max_iter, stall, dead
     history: list[dict] = [{"iteration": 0, "t": t}]
     it, flat, status = 0, 0, ""
     while X is not None and t <= CERTIFY_T and it < max_iter:
-        if time.perf_counter() > deadline:
-            warnings_.append("time_limit reached")
+        if prob.budget.exhausted:
+            if prob.budget.reason() not in warnings_:
+                warnings_.append(prob.budget.reason())
             break
         it += 1
         tries = []
@@ -55,8 +55,8 @@ def local_search(prob: Problem, K, X, t, bound, reg, step, max_iter, stall, dead
     return best, history, it, status
 
 
-def homotopy(dp, order, solver, vertex_limit, bound, reg, step, stall, deadline, say, seed,
-              restarts, starts, warnings_):
+def homotopy(dp, order, solver, vertex_limit, bound, reg, step, stall, budget: Budget, say,
+              seed, restarts, starts, warnings_):
     """Certify the box shrunk to ρ = 1/2 (or else ρ = 0), then raise ρ to 1 with an
     adaptive increment, each level starting from the last certified controller.
 
@@ -66,10 +66,10 @@ def homotopy(dp, order, solver, vertex_limit, bound, reg, step, stall, deadline,
 
     def attempt(level: float, K: np.ndarray):
         nonlocal total
-        prob = Problem(scale_box(dp, level), order, vertex_limit, solver)
+        prob = Problem(scale_box(dp, level), order, vertex_limit, solver, budget)
         X, _, t, _ = prob.p_step(K)
         best, hist, it, _ = local_search(prob, K, X, t, bound, reg, step, 15, stall,
-                                          deadline, lambda _m: None, [])
+                                          lambda _m: None, [])
         total += it
         history.extend(dict(h, rho=level) for h in hist)
         ok = best[0] > CERTIFY_T
@@ -85,12 +85,12 @@ def homotopy(dp, order, solver, vertex_limit, bound, reg, step, stall, deadline,
         if ok:
             rho, K = start_level, best[1]
             break
-        if time.perf_counter() > deadline:
+        if budget.exhausted:
             return None
     if rho is None:
         return None
     inc = 0.25
-    while time.perf_counter() < deadline and inc >= 1e-2:
+    while not budget.exhausted and inc >= 1e-2:
         level = min(1.0, rho + inc)
         ok, best = attempt(level, K)
         if ok:

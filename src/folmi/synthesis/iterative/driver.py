@@ -7,17 +7,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ...defaults import CERTIFY_T, ITERATIVE_TIME_LIMIT, KAPPA, SEARCH_BOUND
+from ...defaults import CERTIFY_T, KAPPA, SEARCH_BOUND
 from ...lmi import check_solver, min_eig, positivity_matrix
 from ...models import Controller, IntervalPlant
 from ...stability import matignon_margins
 from ..common import finish_controller, resolve, shifted_plant, validate_order
-from ..options import DesignOptions
+from ..options import ITERATIVE_STEPS, DesignOptions
 from ..registry import get_method, register
 from ..result import DesignResult
 from .continuation import homotopy, local_search
 from .seeds import default_pole, plant_scale, search_members, seed_search, surrogate
-from .steps import Problem
+from .steps import Budget, Problem
 
 __all__ = ["design_iterative"]
 
@@ -66,8 +66,10 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     (K, X), vertex mode) or "auto" (alternate, and joint when alternating gains little);
     ``screen``: how many of the best starts (by the Matignon surrogate) get a P-step;
     ``homotopy``: if the direct search fails, certify a shrunk box and grow the interval
-    radii ρΔ to ρ = 1, re-certifying at each level (continuation); ``time_limit``
-    (default 60 s), ``max_iter``, ``stall``, ``restarts``, ``reg``, ``seed``.
+    radii ρΔ to ρ = 1, re-certifying at each level (continuation); ``max_steps`` (LMI
+    steps, default 300; the result depends on the inputs only), ``time_limit`` (seconds,
+    none by default: a deadline makes the result depend on the machine's speed),
+    ``max_iter``, ``stall``, ``restarts``, ``reg``, ``seed``.
     The loop stops at t >= 1e-4 with X ≽ I (any t > 0 certifies).
     """
     opts = resolve(opts, kwargs)
@@ -77,7 +79,8 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     gain_bound, seed = opts.gain_bound, opts.seed or 0
     vertex_limit, restarts, step, reg, stall = (opts.method_vertex_limit, opts.restarts, opts.step,
                                                 opts.reg, opts.stall)
-    time_limit = opts.time_limit or ITERATIVE_TIME_LIMIT
+    budget = Budget(opts.max_steps or ITERATIVE_STEPS,
+                    t0 + opts.time_limit if opts.time_limit else float("inf"))
     dp = shifted_plant(plant, opts.stability_margin)
     bound = float(gain_bound) if gain_bound is not None else SEARCH_BOUND
     say = opts.say
@@ -99,7 +102,7 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
                 continue
             if r.controller is not None:
                 starts.append(r.controller)
-    prob = Problem(dp, order, vertex_limit, solver)
+    prob = Problem(dp, order, vertex_limit, solver, budget)
     search_mem = search_members(dp, order, vertex_limit, seed)
     scale = plant_scale(dp)
     cands: list[tuple[float, str, Controller]] = []
@@ -134,15 +137,13 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     t, start_value, start_name, K, X = max(screened, key=lambda x: x[0])
     say(f"iterative: start from {start_name}, mode {prob.mode}, "
         f"{time.perf_counter() - t0:.1f} s")
-    deadline = t0 + time_limit
     best, history, it, st = local_search(prob, K, X, t, bound, reg, step, opts.max_iter, stall,
-                                          deadline, say, warnings_)
+                                          say, warnings_)
     status = st or status
     route = "direct"
-    if best[0] <= CERTIFY_T and opts.homotopy and not dp.is_certain and \
-            time.perf_counter() < deadline:
+    if best[0] <= CERTIFY_T and opts.homotopy and not dp.is_certain and not budget.exhausted:
         say("iterative: no certificate yet; continuation in the interval radii")
-        hom = homotopy(dp, order, solver, vertex_limit, bound, reg, step, stall, deadline,
+        hom = homotopy(dp, order, solver, vertex_limit, bound, reg, step, stall, budget,
                         say, seed, restarts, [c for _, _, c in cands], warnings_)
         if hom is not None and hom[0][0] > best[0]:
             best, route = hom[0], "radius continuation"
@@ -175,6 +176,7 @@ def design_iterative(plant: IntervalPlant, order: int, opts: DesignOptions | Non
     result.details.update(
         iterations=it, history=history, start=start_name, start_surrogate=float(start_value),
         route=route, mode=prob.mode, search_bound=bound, final_t=float(tbest),
+        steps=budget.used, max_steps=budget.steps,
     )
     result.seconds = time.perf_counter() - t0
     return result

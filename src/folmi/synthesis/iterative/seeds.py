@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -68,6 +70,27 @@ def plant_scale(plant: IntervalPlant) -> float:
     return 0.2 * max(1.0, float(np.linalg.norm(plant.nominal()[0], 2)))
 
 
+_SEARCHES: OrderedDict[bytes, tuple[np.ndarray, float]] = OrderedDict()
+_SEARCHES_KEPT = 32  # searches remembered per process (a few KB each)
+
+
+def _search_key(plant: IntervalPlant, order: int, bound: float, starts, restarts: int,
+                seed: int, vertex_limit: int, maxfev: int | None) -> bytes:
+    """Everything a seed search's result depends on, as bytes (the plant by its data)."""
+    h = hashlib.sha256()
+    for M in (plant.A.lower, plant.A.upper, plant.B.lower, plant.B.upper, plant.C):
+        a = np.ascontiguousarray(M, dtype=float)
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    h.update(repr((float(plant.alpha), int(order), float(bound), int(restarts), int(seed),
+                   int(vertex_limit), maxfev)).encode())
+    for c in starts:
+        a = np.ascontiguousarray(c.matrix(), dtype=float)
+        h.update(repr((c.order, a.shape)).encode())
+        h.update(a.tobytes())
+    return h.digest()
+
+
 def seed_search(
     plant: IntervalPlant,
     order: int,
@@ -83,7 +106,26 @@ def seed_search(
     the given controllers and ``restarts`` random points; returns (best, its surrogate on
     all members).  Lower orders are searched first and padded with decoupled stable modes;
     order >= 2 only polishes the padded order-1 result.
+
+    A search is a function of its arguments (``members`` are those of
+    :func:`search_members` with the same plant, order, vertex limit and seed): the last
+    searches are remembered, so the designs of several orders of one plant (whose
+    lower-order searches are the same) share them.
     """
+    key = _search_key(plant, order, bound, starts, restarts, seed, vertex_limit, maxfev)
+    if key in _SEARCHES:
+        _SEARCHES.move_to_end(key)
+        K, f = _SEARCHES[key]
+        return Controller.from_matrix(K.copy(), plant.l, plant.m), f
+    ctrl, f = _seed_search(plant, order, bound, starts, restarts, seed, vertex_limit, members,
+                           maxfev)
+    _SEARCHES[key] = (ctrl.matrix().copy(), f)
+    while len(_SEARCHES) > _SEARCHES_KEPT:
+        _SEARCHES.popitem(last=False)
+    return ctrl, f
+
+
+def _seed_search(plant, order, bound, starts, restarts, seed, vertex_limit, members, maxfev):
     from scipy.optimize import minimize
 
     l, m, alpha = plant.l, plant.m, plant.alpha

@@ -3,6 +3,8 @@ norm bound, each a max-t problem of the cutting-plane engine :mod:`folmi.lmi.aff
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ...certificates import norm_bound_matrix
@@ -24,7 +26,35 @@ from ...stability import matignon_margins
 from ...uncertainty import loop_uncertainty
 from .seeds import Members
 
-__all__ = ["Problem", "gain_lmi"]
+__all__ = ["Problem", "Budget", "gain_lmi"]
+
+
+class Budget:
+    """The work an iterative design may do: ``steps`` LMI steps (P-, K- and joint steps,
+    each one cutting-plane solve), and optionally a wall-clock ``deadline``.
+
+    A step budget makes the result a function of the inputs alone: the same design on a
+    loaded machine takes longer but returns the same controller.  A deadline (only when
+    ``time_limit`` is given) does not.
+    """
+
+    def __init__(self, steps: int, deadline: float = float("inf")):
+        self.steps, self.deadline, self.used = int(steps), float(deadline), 0
+
+    def spend(self) -> None:
+        self.used += 1
+
+    @property
+    def out_of_steps(self) -> bool:
+        return self.used >= self.steps
+
+    @property
+    def exhausted(self) -> bool:
+        return self.out_of_steps or time.perf_counter() > self.deadline
+
+    def reason(self) -> str:
+        return (f"step budget reached (max_steps = {self.steps})" if self.out_of_steps
+                else "time_limit reached")
 
 
 def gain_lmi(K: np.ndarray, bound: float) -> np.ndarray:
@@ -37,8 +67,10 @@ def gain_lmi(K: np.ndarray, bound: float) -> np.ndarray:
 class Problem:
     """Data of the alternation for one plant (α' already applied) and order."""
 
-    def __init__(self, plant: IntervalPlant, order: int, vertex_limit: int, solver: str):
+    def __init__(self, plant: IntervalPlant, order: int, vertex_limit: int, solver: str,
+                 budget: Budget | None = None):
         self.plant, self.order, self.alpha, self.solver = plant, order, plant.alpha, solver
+        self.budget = budget if budget is not None else Budget(10**9)
         self.l, self.m, self.N = plant.l, plant.m, plant.n + order
         self.shape = (self.l + order, self.m + order)
         self.pK = self.shape[0] * self.shape[1]
@@ -68,6 +100,7 @@ class Problem:
 
     def p_step(self, K: np.ndarray):
         """max t over X (and Λ) with K fixed; (X, Λ, t)."""
+        self.budget.spend()
         pX = self.lyap.p
         nl = 0 if self.mode == "vertex" else self.nlam
 
@@ -86,6 +119,7 @@ class Problem:
 
     def k_step(self, X: np.ndarray, K0: np.ndarray, bound: float, reg: float):
         """max t − reg‖K − K0‖_F over K (and Λ) with X fixed; (K, t)."""
+        self.budget.spend()
         pK = self.pK
         nl = 0 if self.mode == "vertex" else self.nlam
 
@@ -114,6 +148,7 @@ class Problem:
         [[L_lin + tI, Θ⊗U, I⊗Vᵀ], [·, −εI, 0], [·, 0, −ε⁻¹I]] ≼ 0 implies L(K, X) ≼ −tI.
         ΔK = 0 with the P-step's X is feasible: t never decreases.  Returns (K, X, t).
         """
+        self.budget.spend()
         alpha, lyap, mem = self.alpha, self.lyap, self.mem
         pX, pK, shape = lyap.p, self.pK, self.shape
         Q0 = q_matrix(X0, alpha)
