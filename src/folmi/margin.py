@@ -99,6 +99,7 @@ class RobustMargin:
     partition: Partition | None = None
     history: list = field(default_factory=list)
     reason: str = ""  # what ended the search: tolerance | budget | no upper bound | certain
+    mu: object = None  # method "mu": the folmi.mu.MuCertificate that proves ``lower``
 
     @property
     def gap(self) -> float:
@@ -119,6 +120,8 @@ class RobustMargin:
     def lower_certificate(self) -> str:
         """What proves ``lower``: vertex-lmi (one common X), zero-exclusion or partition-lmi
         (a partition with one X per leaf), none (lower = 0)."""
+        if self.mu is not None and self.lower > 0:
+            return "mu-scaling"
         if self.partition is not None:
             return "zero-exclusion" if self.partition.method == "zero-exclusion" \
                 else "partition-lmi"
