@@ -4,9 +4,10 @@ A certificate file (JSON) holds the kind, α, the region, the plant and controll
 made for, and what proves the claim: a Lyapunov matrix X (``vertex-lmi`` on all 2^k
 vertices; ``norm-bound-lmi`` with its multiplier Λ on the whole box) or a partition of the
 box whose leaves each hold an X (``partition-lmi``) or pass the value-set test
-(``zero-exclusion``, :mod:`folmi.valueset`).  :func:`check` re-proves it for a given plant
-and controller with ball arithmetic and Rump's Cholesky test: numpy and python-flint only,
-no CVXPY and no solver.
+(``zero-exclusion``, :mod:`folmi.valueset`), or D–G scalings of the structured singular
+value on frequency intervals of the stability boundary (``mu-scaling``, :mod:`folmi.mu`).
+:func:`check` re-proves it for a given plant and controller with ball arithmetic and Rump's
+Cholesky test: numpy and python-flint only, no CVXPY and no solver.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from .models import Controller, IntervalPlant
 __all__ = ["FORMAT", "certificate_dict", "parse", "check", "CHECK_VERTEX_LIMIT"]
 
 FORMAT = "folmi-certificate/1"
-KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion")
+KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion", "mu-scaling")
 TREE_KINDS = ("partition-lmi", "zero-exclusion")
 CHECK_VERTEX_LIMIT = 2**20  # vertices a vertex-lmi file is checked on, at most
 MAX_CERT_LEAVES = 10_000  # sub-boxes of a partition tree a check re-proves, at most
@@ -54,6 +55,13 @@ def certificate_dict(plant: IntervalPlant, controller: Controller, cert: Certifi
     from . import __version__
 
     region = {"stability_margin": float(stability_margin), "decay": float(decay)}
+    if cert.kind == "mu-scaling" and cert.mu is not None:
+        return {"format": FORMAT, "folmi_version": __version__, "kind": cert.kind,
+                "alpha": plant.alpha, "intervals": [s.to_dict() for s in cert.mu.intervals],
+                "covers": {"frequencies": [0.0, cert.mu.omega_max],
+                           "intervals": len(cert.mu.intervals)},
+                "plant": plant.to_dict(), "controller": controller.to_dict(),
+                "bounds": {"rigorous": cert.rigorous}, "solver": None, "region": region}
     if cert.kind in TREE_KINDS and cert.partition is not None:
         return {"format": FORMAT, "folmi_version": __version__, "kind": cert.kind,
                 "alpha": plant.alpha, "tree": _tree_dict(cert.partition.tree),
@@ -152,6 +160,10 @@ def parse(data: Any, src: str = "<certificate>", bind: bool = True) -> dict:
         out = {"kind": kind, "tree": tree, "alpha": _alpha_field(data, src),
                "region": _region(data, src)}
         return {**out, **(_loop_fields(data, src) if bind else {})}
+    if kind == "mu-scaling":
+        out = {"kind": kind, "intervals": _parse_intervals(data.get("intervals"), src),
+               "alpha": _alpha_field(data, src), "region": _region(data, src)}
+        return {**out, **(_loop_fields(data, src) if bind else {})}
     X = _parse_x(data.get("X"), src, "X")
     lam = None
     if kind == "norm-bound-lmi":
@@ -163,6 +175,45 @@ def parse(data: Any, src: str = "<certificate>", bind: bool = True) -> dict:
     out = {"kind": kind, "X": X, "multiplier": lam, "alpha": _alpha_field(data, src),
            "region": _region(data, src)}
     return {**out, **(_loop_fields(data, src) if bind else {})}
+
+
+def _parse_intervals(raw: Any, src: str) -> list:
+    """The frequency intervals of a mu-scaling file: [{omega: [lo, hi], d, g, lambda}]."""
+    from .mu import Scaling
+
+    if not isinstance(raw, list) or not raw:
+        # pragma: no mutate block (an error message)
+        raise InputError(src, "intervals", "expected a non-empty list of "
+                         "{omega: [lo, hi], d: [...], g: [...]}")
+    if len(raw) > MAX_CERT_LEAVES:
+        # pragma: no mutate block (an error message)
+        raise InputError(src, "intervals", f"{len(raw):,} intervals, more than the "
+                         f"{MAX_CERT_LEAVES:,} a check takes")
+    out = []
+    for i, item in enumerate(raw):
+        key = f"intervals[{i}]"
+        if not isinstance(item, dict) or set(item) - {"omega", "d", "g", "lambda"}:
+            # pragma: no mutate block (an error message)
+            raise InputError(src, key, "expected {omega: [lo, hi], d: [...], g: [...], "
+                             "lambda: number or null}")
+        om = _matrix([item.get("omega")], src, f"{key}.omega")[0]
+        d = _matrix([item.get("d")], src, f"{key}.d")[0]
+        g = _matrix([item.get("g")], src, f"{key}.g")[0]
+        if om.shape != (2,) or not 0 <= om[0] <= om[1]:
+            # pragma: no mutate block (an error message)
+            raise InputError(src, f"{key}.omega", "expected [lo, hi] with 0 <= lo <= hi")
+        if d.shape != g.shape or np.any(d < 0):
+            # pragma: no mutate block (an error message)
+            raise InputError(src, key, "d and g must have the same length, d >= 0")
+        lam = item.get("lambda")
+        if lam is not None:
+            lam = _matrix([[lam]], src, f"{key}.lambda")[0, 0]
+            if not lam > 0:
+                # pragma: no mutate block (an error message)
+                raise InputError(src, f"{key}.lambda", "must be > 0 or null")
+        out.append(Scaling(float(om[0]), float(om[1]), d, g,
+                           None if lam is None else float(lam)))
+    return out
 
 
 def _loop_fields(data: dict, src: str) -> dict:
@@ -327,6 +378,12 @@ def check(plant: IntervalPlant, controller: Controller, cert: dict,
         leaves, failed, bound = _check_tree(plant, controller, cert["tree"], decay, plant)
         return RigorousCheck(failed == 0, bound, failed, leaves,
                              "" if failed == 0 else f"{failed} of {leaves} sub-boxes not proved")
+    if cert["kind"] == "mu-scaling":
+        from .mu import check_scalings
+
+        ok, why = check_scalings(plant, controller, cert["intervals"], decay)
+        n = len(cert["intervals"])
+        return RigorousCheck(ok, 0.0, 0 if ok else 1, n, why)
     if cert["kind"] == "norm-bound-lmi":
         X = _fit_x(plant, controller, cert["X"])
         if X is None:

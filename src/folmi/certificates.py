@@ -41,7 +41,7 @@ __all__ = ["Certificate", "lyapunov_test", "vertex_certificate", "norm_bound_cer
 class Certificate:
     """A sufficient robust-stability certificate, re-checked with numpy."""
 
-    kind: str  # "vertex-lmi" | "norm-bound-lmi" | "lyapunov-lmi" | "none"
+    kind: str  # "vertex-lmi" | "norm-bound-lmi" | "mu-scaling" | "lyapunov-lmi" | "none"
     holds: bool
     max_eig: float | None = None  # largest eigenvalue of the inequality, re-checked
     min_eig_P: float | None = None  # smallest eigenvalue of X (real form), re-checked
@@ -57,6 +57,7 @@ class Certificate:
     bound: float | None = None  # largest rigorous shift used by the definiteness proofs
     solvers_tried: list = field(default_factory=list)
     partition: object = None  # partition-lmi: a folmi.margin.Partition
+    mu: object = None  # mu-scaling: a folmi.mu.MuCertificate
 
     def to_dict(self) -> dict:
         d = {"kind": self.kind, "holds": self.holds, "max_eig": self.max_eig,
@@ -67,6 +68,8 @@ class Certificate:
                  solvers_tried=list(self.solvers_tried))
         if self.partition is not None:
             d.update(leaves=self.partition.leaves, covered=self.partition.covered)
+        if self.mu is not None:
+            d.update(intervals=len(self.mu.intervals))
         return d
 
 

@@ -566,7 +566,9 @@ def robust_margin(
     stability_margin, decay : the region (|arg λ(A_cl + σI)| > απ/2 + δ) whose robust
         stability is measured (default: Matignon's region).
     method : the certificate of the branch-and-bound leaves for the lower bound:
-        ``zero-exclusion`` (value sets, default) or ``vertex-lmi`` (one X per sub-box).
+        ``zero-exclusion`` (value sets, default) or ``vertex-lmi`` (one X per sub-box);
+        ``mu``: D–G scalings of the structured singular value on the stability boundary
+        (:mod:`folmi.mu`), no vertex enumerated, for boxes with many uncertain entries.
 
     Returns
     -------
@@ -589,9 +591,9 @@ def robust_margin(
     tolerance = validate.real(tolerance, "tolerance", 0, 1, low_open=True)
     budget = validate.real(budget, "budget", 0, low_open=True)
     solver = check_solver(solver)
-    if method not in LEAF_METHODS:
-        raise ValueError(f"method must be one of {', '.join(LEAF_METHODS)}, got {method!r}")
-    if plant.vertex_count > vertex_limit:
+    if method not in (*LEAF_METHODS, "mu"):
+        raise ValueError(f"method must be one of {', '.join(LEAF_METHODS)}, mu; got {method!r}")
+    if method != "mu" and plant.vertex_count > vertex_limit:
         raise ValueError(f"robust_margin: the box has 2^{plant.uncertain_entries} vertices, "
                          f"more than vertex_limit = {vertex_limit}")
     say = progress or (lambda _m: None)
@@ -600,6 +602,10 @@ def robust_margin(
     validate.loop_magnitude(plant, controller)
     plant = plant.with_stability_margin(
         validate.real(stability_margin, "stability_margin", 0))  # exact (α, δ) kept
+    if method == "mu":  # no vertex enumerated: memory grows with k² and N²
+        from .mu import mu_margin
+
+        return mu_margin(plant, controller, tolerance, budget, seed, decay, progress)
     fam = _Family(plant, controller, decay)
     rng = np.random.default_rng(seed)
     history = []

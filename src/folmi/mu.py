@@ -126,7 +126,8 @@ def _embed(h: _CB) -> Ball:
 
 def _norm2(b: _CB) -> float:
     """An upper bound of ‖X‖₂ over the ball: the numerical σ_max, proved by Rump's test on
-    t²I − XᴴX (or t²I − XXᴴ, the smaller), or the Frobenius norm when that is smaller or the proof fails."""
+    t²I − XᴴX (or t²I − XXᴴ, the smaller), or the Frobenius norm when that is smaller or
+    the proof fails."""
     fro = _frob(b)
     if not np.isfinite(fro) or not b.finite:
         return np.inf
@@ -558,13 +559,14 @@ class MuCertificate:
 
 
 def mu_certificate(plant, controller, decay: float = 0.0, hints=None,
-                   max_intervals: int = MAX_INTERVALS, deadline: float | None = None
-                   ) -> MuCertificate:
+                   max_intervals: int = MAX_INTERVALS, deadline: float | None = None,
+                   precheck: bool = True) -> MuCertificate:
     """Prove robust stability of the box (as written) with D–G scalings (module docstring).
 
     ``hints``: a list of :class:`Scaling` tried first where their intervals overlap (a
     previous proof, e.g. at another scale).  ``deadline`` (perf_counter seconds) ends the
-    search as not proved.  No vertex is enumerated.
+    search as not proved.  ``precheck``: first look for μ >= 1 on a frequency grid (a
+    quick "not proved" for boxes that are not robustly stable).  No vertex is enumerated.
     """
     t0 = time.perf_counter()
     data = _data(plant, controller, decay)
@@ -577,6 +579,12 @@ def mu_certificate(plant, controller, decay: float = 0.0, hints=None,
     if k == 0:
         return MuCertificate(True, [], data.omega_max, "no uncertain entry")
     R = data.omega_max
+    if precheck:
+        peak = _grid_peak(data)
+        if peak is not None and not peak[1] < 1:
+            return MuCertificate(False, [], R, "the D-G bound of mu is not below 1 at omega = "
+                                 f"{peak[0]:.6g} (estimate {peak[1]:.4g})", omega=peak[0],
+                                 seconds=time.perf_counter() - t0, mu_estimate=peak[1])
     proved: list[Scaling] = []
     hints = list(hints or [])
     scal: tuple | None = None  # (d, g, λ) of the last proof or solve
@@ -615,6 +623,12 @@ def mu_certificate(plant, controller, decay: float = 0.0, hints=None,
                 return stop(f"the D-G bound of mu is not below 1 at omega = {w:.6g} "
                             f"(estimate {est:.4g})", omega=w, mu_estimate=est)
             scal = (d, g, None)
+            if val > 0.97 and width < 1e-4 * max(a, R * 1e-6):  # near μ = 1: look ahead
+                ahead = _look_ahead(data, a, width, xs)
+                if ahead is not None:
+                    return stop(f"the D-G bound of mu is not below 1 at omega = "
+                                f"{ahead[0]:.6g} (estimate {ahead[1]:.4g})", omega=ahead[0],
+                                mu_estimate=ahead[1])
             good = _first_proved(data, a, b, [scal] + cands, 6)
             if good is None:
                 width /= 64
@@ -633,6 +647,22 @@ def mu_certificate(plant, controller, decay: float = 0.0, hints=None,
     proved.sort(key=lambda s: s.lo)
     return MuCertificate(True, proved, R, solves=solves, seconds=time.perf_counter() - t0,
                          stats={"tried": tried})
+
+
+def _look_ahead(data: _Data, a: float, width: float, x) -> tuple[float, float] | None:
+    """(ω, μ estimate) of the first frequency a + width·4^j (j = 1..12) where the numerical
+    D–G bound is not below 1, or None."""
+    for j in range(1, 13):
+        w = a + width * 4.0**j
+        if w > data.omega_max:
+            break
+        p = _enclose(data, w, w)
+        if p is None:
+            continue
+        _d, _g, val, x = _scalings(_centre(p), x)
+        if not val < 1:
+            return w, math.sqrt(max(val, 0.0))
+    return None
 
 
 def _first_proved(data: _Data, a: float, b: float, cands: list, halvings: int):
@@ -706,13 +736,14 @@ def mu_margin(plant, controller, tolerance: float = 0.01, budget: float = 60.0, 
     est = _estimate(plant, controller, decay) if fam.k else np.inf
     cap = min(est, upper)
     target = cap * (1 - 4 * tolerance) if np.isfinite(cap) else 1.0
+    proof_end = t0 + 0.85 * budget
     for _ in range(24):
-        if not (fam.k and target > lower and time.perf_counter() < deadline):
+        if not (fam.k and target > lower and time.perf_counter() < proof_end):
             break
         say(f"margin: mu scalings at scale {target:.6g} (lower {lower:.6g}, "
             f"upper {upper:.6g})")
         cert = mu_certificate(scale_box(plant, target), controller, decay, hints,
-                              deadline=deadline)
+                              deadline=proof_end, precheck=False)
         history.append({"stage": "mu", "target": target, "holds": cert.holds,
                         "intervals": len(cert.intervals), "seconds": time.perf_counter() - t0})
         hints = cert.intervals + hints[:256]
@@ -728,29 +759,73 @@ def mu_margin(plant, controller, tolerance: float = 0.01, budget: float = 60.0, 
             target = (lower + target) / 2
         if lower > 0 and target <= lower * (1 + tolerance / 16):
             break
+    if crit is not None and lower > 0 and upper / lower - 1 >= tolerance:
+        crit = _refine_upper(fam, crit, lower, deadline, tolerance)
+        upper = crit.scale
     verdict = Verdict.CERTIFIED if lower >= 1 else Verdict.VIOLATED if upper <= 1 \
         else Verdict.INCONCLUSIVE
     reason = "tolerance" if lower > 0 and upper / lower - 1 < tolerance else \
-        "no upper bound" if not np.isfinite(upper) else "budget"
+        "no upper bound" if not np.isfinite(upper) else \
+        "budget" if time.perf_counter() >= proof_end else "mu bound"
     return RobustMargin(lower, upper, tolerance, crit, 0.0, 0, time.perf_counter() - t0,
                         verdict, None, history, reason, mu=proof)
 
 
+def _refine_upper(fam, crit, lower: float, deadline: float, tol: float):
+    """A destabilising member at a smaller scale: projected gradient descent of the member's
+    margin from the current one, at scales bisected between the certified ``lower`` and
+    ``crit.scale``; each new member is proved unstable exactly (margin._member_if_unstable)."""
+    from .margin import _descend, _member_if_unstable
+
+    lo, best = lower, crit
+    for _ in range(30):
+        if time.perf_counter() > deadline or best.scale / lo - 1 < tol / 2:
+            break
+        trial = (lo + best.scale) / 2
+        m, d = _descend(fam, trial, best.delta)
+        cm = _member_if_unstable(fam, trial, d) if m < 0 else None
+        if cm is not None and cm.scale < best.scale:
+            best = cm
+        else:
+            lo = trial  # not found there (a heuristic stop, not a proof)
+    return best
+
+
+def _grid_peak(data: _Data, points: int = 24) -> tuple[float, float] | None:
+    """(ω, μ) at the largest numerical D–G bound of μ over a geometric grid about the
+    moduli of A0's eigenvalues, refined near the peak (None: no finite data)."""
+    eig = np.abs(np.linalg.eigvals(data.A0.mid))
+    lo = max(float(np.min(eig, initial=1.0)) / 100, 1e-12)
+    hi = min(max(float(np.max(eig, initial=1.0)) * 100, lo * 10), data.omega_max)
+    om = np.concatenate([[0.0], np.geomspace(lo, max(hi, lo * 10), points)])
+    best, x = None, None
+    vals = []
+    for w in om:
+        p = _enclose(data, w, w)
+        if p is None:
+            vals.append(np.inf)
+            continue
+        _d, _g, val, x = _scalings(_centre(p), x)
+        vals.append(math.sqrt(max(val, 0.0)))
+    vals = np.array(vals)
+    if not len(vals):
+        return None
+    j = int(np.argmax(vals))
+    best = (float(om[j]), float(vals[j]))
+    for w in np.linspace(om[max(j - 1, 0)], om[min(j + 1, len(om) - 1)], 9):
+        p = _enclose(data, w, w)
+        if p is None:
+            continue
+        _d, _g, val, x = _scalings(_centre(p), x)
+        if math.sqrt(max(val, 0.0)) > best[1]:
+            best = (float(w), math.sqrt(max(val, 0.0)))
+    return best
+
+
 def _estimate(plant, controller, decay: float) -> float:
-    """1 / max over a frequency grid of the numerical D–G bound of μ (inf if none)."""
+    """1 / the peak of the numerical D–G bound of μ over frequency (inf if it is 0)."""
     data = _data(plant, controller, decay)
     if data is None:
         return 0.0
-    eig = np.abs(np.linalg.eigvals(data.A0.mid))
-    lo = max(float(np.min(eig, initial=1.0)) / 100, 1e-12)
-    hi = max(float(np.max(eig, initial=1.0)) * 100, lo * 10)
-    om = np.concatenate([[0.0], np.geomspace(lo, hi, 24)])
-    mb = mu_bounds(plant, controller, om, decay)
-    j = int(np.argmax(mb.upper))
-    peak = float(mb.upper[j])
-    # refine around the peak
-    a = om[max(j - 1, 0)]
-    b = om[min(j + 1, len(om) - 1)]
-    fine = np.linspace(a, b, 9)
-    peak = max(peak, float(np.max(mu_bounds(plant, controller, fine, decay).upper)))
-    return 1.0 / peak if peak > 0 else np.inf
+    peak = _grid_peak(data)
+    return 0.0 if peak is None else 1.0 / peak[1] if peak[1] > 0 else np.inf

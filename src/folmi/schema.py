@@ -152,7 +152,7 @@ _NULL_MARGIN = {"type": ["number", "null"], "minimum": -math.pi, "maximum": math
 _SECONDS = {"type": "number", "minimum": 0, "description": "wall-clock seconds"}
 VERDICTS = ("certified", "violated", "inconclusive")
 CERTIFICATE_KINDS = ("vertex-lmi", "norm-bound-lmi", "partition-lmi", "zero-exclusion",
-                     "none")
+                     "mu-scaling", "none")
 DESIGN_STATUS = ("feasible", "infeasible", "solver_error")
 SWEEP_TASKS = ("design", "verify", "margin")  # as folmi.sweep.TASKS (not imported: light)
 SWEEP_CLUSTERS = ("local", "scheduler", "client", "")
@@ -238,7 +238,7 @@ def _defs() -> dict[str, dict]:
         "if": {"properties": {"verdict": {"const": "certified"}}},
         "then": {"properties": {"certificate": {
             "properties": {"holds": {"const": True},
-                           "kind": {"enum": list(CERTIFICATE_KINDS[:4])}}}}},
+                           "kind": {"enum": list(CERTIFICATE_KINDS[:5])}}}}},
     }, {
         "if": {"properties": {"verdict": {"const": "violated"}}},
         "then": {"properties": {"counterexample": _ref("counterexample")}},
@@ -304,12 +304,15 @@ def _defs() -> dict[str, dict]:
                     "description": "for the given box: certified when lower >= 1, violated "
                                    "when upper <= 1"},
         "common_p": _num(minimum=0), "gap": _nullable(_num()), "partition_leaves": _int(),
-        "lower_certificate": {"enum": ["vertex-lmi", "zero-exclusion", "partition-lmi", "none"],
+        "lower_certificate": {"enum": ["vertex-lmi", "zero-exclusion", "partition-lmi",
+                                       "mu-scaling", "none"],
                               "description": "what proves lower"},
-        "reason": {"enum": ["tolerance", "budget", "no upper bound", "certain", ""],
+        "reason": {"enum": ["tolerance", "budget", "no upper bound", "certain", "mu bound", ""],
                    "description": "what ended the search: the bracket met the tolerance, "
                                   "the time budget ran out, no unstable member up to "
-                                  "ρ = 1000, or a certain plant"},
+                                  "ρ = 1000, a certain plant, or (method mu) the lower "
+                                  "bound reached the D-G bound of mu and no member was "
+                                  "found closer"},
     }, description="the robust stability margin (RobustMargin.to_dict())")
     d["lyapunov"] = _obj({"real": _ref("matrix"),
                           "imag": _nullable(_ref("matrix"), "null for a real X")},
@@ -490,7 +493,7 @@ def _certificate_body() -> dict:
     body = _obj({
         "format": {"const": "folmi-certificate/1"},
         "folmi_version": _str(),
-        "kind": {"enum": list(CERTIFICATE_KINDS[:4])},
+        "kind": {"enum": list(CERTIFICATE_KINDS[:5])},
         "alpha": _num("the α it was made for", exclusiveMinimum=0, exclusiveMaximum=2),
         "covers": {"type": "object", "description": "{vertices: all, count: 2^k}, the whole "
                                                      "box, or the partition"},
@@ -500,12 +503,21 @@ def _certificate_body() -> dict:
                         "min_eig_X": _nullable(_num())}),
     }, {"solver": _nullable(_str()), "X": _ref("lyapunov"),
         "multiplier": _nullable({"type": "array", "items": _num()}),
-        "tree": _ref("tree")},
+        "tree": _ref("tree"),
+        "intervals": {"type": "array", "minItems": 1, "items": _obj({
+            "omega": {"type": "array", "items": _num(minimum=0), "minItems": 2, "maxItems": 2,
+                      "description": "[lo, hi] on the boundary ray λ = ω e^{iαπ/2}"},
+            "d": {"type": "array", "items": _num(minimum=0), "description": "D = diag(d)"},
+            "g": {"type": "array", "items": _num(), "description": "G = diag(g)"},
+        }, {"lambda": _nullable(_num(exclusiveMinimum=0), "the S-procedure multiplier")}),
+            "description": "mu-scaling: D-G scalings per frequency interval, covering [0, R]"}},
         description="a certificate file (verify --certificate-out); folmi check-certificate "
                     "re-proves it")
     body["allOf"] = [
         {"if": {"properties": {"kind": {"enum": ["partition-lmi", "zero-exclusion"]}}},
-         "then": {"required": ["tree"]}, "else": {"required": ["X"]}},
+         "then": {"required": ["tree"]},
+         "else": {"if": {"properties": {"kind": {"const": "mu-scaling"}}},
+                  "then": {"required": ["intervals"]}, "else": {"required": ["X"]}}},
         {"if": {"properties": {"kind": {"const": "norm-bound-lmi"}}},
          "then": {"required": ["multiplier"],
                   "properties": {"multiplier": {"type": "array", "minItems": 1}}}},

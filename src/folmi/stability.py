@@ -171,6 +171,20 @@ def _certify(plant, controller, Acl_vertices, solver: str,
 
     method = "zero-exclusion" if plant.vertex_count <= ZERO_EXCLUSION_VERTEX_LIMIT \
         else "vertex-lmi"
+    if not cert.holds and budget > 0 and not plant.is_certain and Acl_vertices is None \
+            and source is None:  # vertices not enumerated: the structured singular value
+        from .mu import mu_certificate
+
+        t0 = time.perf_counter()
+        muc = mu_certificate(plant, controller, decay, deadline=t0 + budget)
+        if muc.holds:
+            return Certificate("mu-scaling", True, None, None, None, None, "", muc.solves, 0,
+                               time.perf_counter() - t0 + cert.seconds,
+                               f"D-G scalings of mu on {len(muc.intervals)} frequency "
+                               "intervals of the boundary, nominal loop proved stable",
+                               rigorous=True, solvers_tried=cert.solvers_tried, mu=muc)
+        cert.note += f"; mu scalings: {muc.note}"
+        return cert
     if cert.holds or budget <= 0 or plant.is_certain or (Acl_vertices is None and (
             source is None or method == "vertex-lmi")):  # one X per leaf: vertices in memory
         return cert

@@ -34,6 +34,12 @@ def register(sub) -> None:
                    help="measure the margin of the region |arg λ| > απ/2 + δ")
     p.add_argument("--decay", type=float_option(0.0, MAX_DECAY), default=0.0, metavar="SIGMA",
                    help="measure the margin of the region shifted left by σ")
+    p.add_argument("--method", choices=("zero-exclusion", "vertex-lmi", "mu"),
+                   default="zero-exclusion",
+                   help="what proves the lower bound: zero exclusion on sub-boxes (default), "
+                        "one Lyapunov matrix per sub-box, or mu: D-G scalings of the "
+                        "structured singular value on frequency intervals (no vertex "
+                        "enumerated; for many uncertain entries)")
     add_verify_options(p)
     p.set_defaults(func=run)
 
@@ -63,7 +69,7 @@ def run(args) -> int:
                           seed=args.seed, solver=args.solver,
                           vertex_limit=min(args.vertex_limit, SEARCH_VERTEX_LIMIT),
                           progress=say, stability_margin=args.stability_margin,
-                          decay=args.decay)
+                          decay=args.decay, method=args.method)
     except ValueError as exc:
         text = str(exc)
         option = "--stability-margin" if text.startswith("stability_margin") else \
@@ -80,7 +86,10 @@ def run(args) -> int:
     print(f"  controller: order {ctrl.order}, D_C = {format_matrix(ctrl.D_C)}")
     print("  scale rho of the box about its midpoint (rho = 1 is the given box)")
     how = "one common Lyapunov matrix"
-    if m.partition is not None:
+    if m.mu is not None:
+        how = (f"D-G scalings of mu on {len(m.mu.intervals)} frequency intervals of the "
+               "stability boundary")
+    elif m.partition is not None:
         what = ("zero exclusion (value sets)" if m.partition.method == "zero-exclusion"
                 else "one Lyapunov matrix each")
         leaves = m.partition.leaves
