@@ -35,7 +35,11 @@ def run(args) -> int:
               f"{plant.alpha:g}")
     what = {"vertex-lmi": f"{r.checked} vertices"}.get(
         cert["kind"], "the whole box" if r.checked <= 1 else f"{r.checked} sub-boxes")
-    if r.checked and cert["kind"] == "zero-exclusion":
+    if r.checked and cert["kind"] == "mu-scaling":
+        print(f"  mu-scaling on {r.checked} frequency intervals of the stability boundary: "
+              "rigorous resolvent enclosures and Rump's Cholesky test on each, nominal loop "
+              "proved stable (Bauer-Fike)")
+    elif r.checked and cert["kind"] == "zero-exclusion":
         print(f"  zero-exclusion on {what}: rigorous value-set test (ball arithmetic) on each, "
               "and one member proved stable in exact arithmetic")
     elif r.checked:

@@ -455,6 +455,10 @@ def print_verification(v) -> None:
     c = v.certificate
     if c.kind == "none":
         print(f"  certificate: none ({show(c.note)})")
+    elif c.kind == "mu-scaling":
+        print(f"  certificate: mu-scaling, holds: {show(c.note)} (rigorous resolvent "
+              f"enclosures and Rump's test; {c.iterations} scaling problems solved, "
+              f"{fmt(c.seconds, '.2f')} s; the vertices were not enumerated)")
     elif c.kind in ("partition-lmi", "zero-exclusion"):
         each = ("one rigorous vertex certificate each" if c.kind == "partition-lmi" else
                 "each with no eigenvalue on the stability boundary (value sets, rigorous), "
