@@ -5,7 +5,7 @@ n_c = 0 and n_c = n/2, for Theorem 1 (α = 0.75) and Theorem 2 (α = 1.2).  Prin
 between building the CVXPY expressions, CVXPY's compilation, and the solver, and the total
 against the issue's targets (n = 10: 2 s, n = 20: 20 s) as a ratio (< 1 meets the target).
 
-    python benchmarks/design_scaling.py [--sizes 3,5,10,20] [--solver CLARABEL]
+    python benchmarks/design_scaling.py [--sizes 3,5,10,20] [--solver CLARABEL] [--out FILE]
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import argparse
 import time
 
 import numpy as np
+from machine import results
 
 from folmi.models import IntervalMatrix, IntervalPlant
 from folmi.synthesis.paper import PaperLMI, design_paper
@@ -34,7 +35,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="3,5,10,20")
     ap.add_argument("--solver", default="CLARABEL")
+    ap.add_argument("--out", help="also write the results (Markdown) to this file")
     args = ap.parse_args()
+    with results(args.out, "benchmarks/design_scaling.py"):
+        print('"/target" is total / (2 s for n = 10, 20 s for n = 20).\n\n```')
+        run(args)
+        print("```")
+
+
+def run(args) -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"{'alpha':>5} {'n':>3} {'n_c':>4} {'q':>5} {'LMI size':>8} {'build s':>8} "
           f"{'compile s':>9} {'solve s':>8} {'total s':>8} {'/target':>7}  status     lmi_residual")
@@ -50,7 +59,7 @@ def main() -> None:
                 res = "n/a" if r.lmi_residual is None else f"{r.lmi_residual:.3e}"
                 target = {10: 2.0, 20: 20.0}.get(n)
                 ratio = f"{total / target:>7.2f}" if target else f"{'-':>7}"
-                print(f"{alpha:>5} {n:>3} {nc:>4} {lmi.q:>5} {r.extra['lmi_size']:>8} "
+                print(f"{alpha:>5} {n:>3} {nc:>4} {lmi.q:>5} {r.details['lmi_size']:>8} "
                       f"{t_build:>8.3f} {r.seconds_compile:>9.3f} {r.seconds_solve:>8.3f} "
                       f"{total:>8.3f} {ratio}  {r.status:<10} {res} ({r.solver_status[:40]})",
                       flush=True)

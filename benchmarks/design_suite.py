@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import results
 
 import folmi
 from folmi.models import IntervalMatrix, IntervalPlant
@@ -107,12 +108,10 @@ def verdict_cell(row) -> str:
 
 
 def run(count: int, methods: list[str], orders: list[int], worker_counts: list[int], out,
-        nominal_check: bool = False, command: str = "", csv_out: str | None = None) -> None:
+        nominal_check: bool = False, csv_out: str | None = None) -> None:
     ps = plants(count)
-    print(f"# design suite: {len(ps)} plants, methods {', '.join(methods)}, orders {orders}",
-          file=out, flush=True)
-    if command:
-        print(f"\nProduced by `{command}`.", file=out)
+    print(f"{len(ps)} plants, methods {', '.join(methods)}, orders {orders}.", file=out,
+          flush=True)
     runs = []  # (workers, start s, DataFrame)
     for i, w in enumerate(worker_counts):
         t0 = time.perf_counter()
@@ -206,11 +205,14 @@ def timings(runs, out) -> None:
     if len(runs) >= 2:
         (w1, _, d1), (w2, _, d2) = runs[0], runs[-1]
         ratio = d1.attrs["sweep"]["seconds"] / d2.attrs["sweep"]["seconds"]
-        same = sum(verdict_cell(a) == verdict_cell(b) for a, b in
-                   zip(d1.to_dict("records"), d2.to_dict("records"), strict=True))
+        pairs = list(zip(d1.to_dict("records"), d2.to_dict("records"), strict=True))
+        same = sum(verdict_cell(a) == verdict_cell(b) for a, b in pairs)
+        keys = ("verdict", "worst_margin", "nominal_margin", "controller")
+        equal = sum(all(str(a[k]) == str(b[k]) for k in keys) for a, b in pairs)
         print(f"\nwall time {w1} worker{'s' * (w1 != 1)} / {w2} workers: {ratio:.2f}; "
-              f"verdicts identical in {same} of {len(d1)} cells (iterative and auto stop "
-              "at a time limit, so a loaded machine can change a verdict)", file=out)
+              f"verdicts identical in {same} of {len(d1)} cells, verdict, margins and "
+              f"controller identical in {equal} (the iterative method's budget counts LMI "
+              "steps, not seconds)", file=out)
     out.flush()
 
 
@@ -232,27 +234,9 @@ def main() -> None:
     methods = [m for m in args.methods.split(",") if m]
     orders = [int(o) for o in args.orders.split(",")]
     workers = [int(w) for w in args.workers.split(",")]
-    command = "python benchmarks/design_suite.py " + " ".join(sys.argv[1:])
-    if args.out:
-        with open(args.out, "w") as fh:
-            run(args.plants, methods, orders, workers, _Tee(fh), args.nominal_check, command,
-                args.csv)
-    else:
-        run(args.plants, methods, orders, workers, sys.stdout, args.nominal_check, command,
-            args.csv)
-
-
-class _Tee:
-    def __init__(self, fh):
-        self.fh = fh
-
-    def write(self, s: str) -> None:
-        self.fh.write(s)
-        sys.stdout.write(s)
-
-    def flush(self) -> None:
-        self.fh.flush()
-        sys.stdout.flush()
+    with results(args.out, "benchmarks/design_suite.py"):
+        run(args.plants, methods, orders, workers, sys.stdout, args.nominal_check,
+            csv_out=args.csv)
 
 
 if __name__ == "__main__":

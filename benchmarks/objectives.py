@@ -8,7 +8,7 @@ independent check of the returned controller.  ``--suite N`` adds the first N pl
 pairs of ``benchmarks/design_suite.py`` (its seeded random plants, n_c in {0, 1}) whose
 default design is certified, and prints the median ratio over all certified pairs.
 Usage: python benchmarks/objectives.py [--budget SECONDS] [--suite N]
-[--objective-budget SECONDS]
+[--objective-budget SECONDS] [--out FILE]
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import statistics
 import sys
 import time
 from pathlib import Path
+
+from machine import results
 
 import folmi
 from folmi.margin import robust_margin
@@ -68,7 +70,25 @@ def main() -> None:
     ap.add_argument("--suite", type=int, default=0, help="design-suite pairs to add")
     ap.add_argument("--objective-budget", type=float, default=120.0,
                     help="seconds per objective search")
+    ap.add_argument("--out", help="also write the results (Markdown) to this file")
     args = ap.parse_args()
+    with results(args.out, "benchmarks/objectives.py"):
+        print(f"- 'lower ρ' is the certified lower bound of folmi.robust_margin ({args.budget:g} "
+              "s each), for the controller of the default design and for that of "
+              "`objective=\"margin\"`.")
+        print("- σ is the largest certified decay rate of the default design (bisection with "
+              "verify(decay=σ)), and the value reached by `objective=\"decay\"` with gain "
+              "bound 50.")
+        print(f"- Each objective search had {args.objective_budget:g} s (a time budget: on a "
+              "slower or busier machine a search can stop earlier, with a lower value).")
+        if args.suite:
+            print(f"- The `random-*` rows are the first {args.suite} plant/order pairs of "
+                  "`benchmarks/design_suite.py` whose default design is certified.")
+        print()
+        run(args)
+
+
+def run(args) -> None:
     print("| plant | n_c | default: lower ρ | objective margin: lower ρ | ratio | default σ | "
           "objective decay σ | seconds |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")

@@ -23,7 +23,7 @@ every entry of A uncertain whose static gain was designed and certified by ``fol
 the plants of ``benchmarks/design_suite.py`` (unstable nominal, n = 2..4, l, m in {1, 2},
 seeds 0, 1, ...) with the static gain ``folmi.design`` certifies (``suite-*``).
 Usage: python benchmarks/robust_margin.py [--budget SECONDS] [--plants N] [--designed N]
-[--suite N].
+[--suite N] [--out FILE].
 """
 
 from __future__ import annotations
@@ -35,10 +35,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import results
 
 import folmi
 from folmi import Controller, IntervalMatrix, IntervalPlant
-from folmi.margin import _certify_box, robust_margin
+from folmi.margin import robust_margin
 from folmi.uncertainty import loop_uncertainty, scale_box
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -66,6 +67,14 @@ def rectangle_certifies(plant: IntervalPlant, ctrl: Controller, rho: float) -> b
     if phi >= np.pi / 2:  # the stable cone around the negative real axis
         return all(abs(np.angle(z)) > phi for z in corners) and re_hi < 0
     return re_hi < 0
+
+
+def common_p_certifies(plant: IntervalPlant, ctrl: Controller, rho: float) -> bool:
+    """One common Lyapunov matrix certifies the box scaled by ρ: ``folmi.verify`` with no
+    branch and bound (``budget=0``) and no random members, so its verdict is certified
+    exactly when the rigorous vertex certificate holds."""
+    v = folmi.verify(scale_box(plant, rho), ctrl, samples=0, budget=0)
+    return v.verdict == "certified"
 
 
 def bisect(test, hi: float = 8.0, steps: int = 30) -> float:
@@ -192,7 +201,27 @@ def main() -> None:
     ap.add_argument("--plants", type=int, default=20)
     ap.add_argument("--designed", type=int, default=8)
     ap.add_argument("--suite", type=int, default=20)
+    ap.add_argument("--out", help="also write the results (Markdown) to this file")
     args = ap.parse_args()
+    with results(args.out, "benchmarks/robust_margin.py"):
+        print(f"{args.plants} random plants, {args.designed} designed, {args.suite} from the "
+              f"design suite; {args.budget:g} s per search. ρ is the box scaling about the "
+              "midpoint.\n")
+        print("- 'lower' / 'upper' are folmi.robust_margin's certified bounds (zero-exclusion "
+              "leaves, the default), with their gap and time.")
+        print("- 'common P' is the largest ρ that one common Lyapunov matrix certifies "
+              "(bisection to 0.1 % with `folmi.verify(..., samples=0, budget=0)`: the rigorous "
+              "vertex certificate alone).")
+        print("- 'enclosure' is the interval-eigenvalue (Bendixson rectangle) test, a "
+              "reconstruction of Chen, Ahn and Podlubny (2006). 0 means it certifies no box "
+              "at all.")
+        print("- 'one X per leaf' is the previous lower bound, branch and bound with one "
+              "Lyapunov matrix per sub-box (`method=\"vertex-lmi\"`), run in the same process "
+              "with the same budget. Its gap is taken against the better upper bound.\n")
+        run(args)
+
+
+def run(args) -> None:
     rows = []
     skipped: list = []
     print("| case | α | k | lower | upper | gap | s | common P ρ | enclosure ρ | "
@@ -206,7 +235,7 @@ def main() -> None:
         m = robust_margin(p, k, budget=args.budget)
         secs = time.perf_counter() - t0
         lmi = robust_margin(p, k, budget=args.budget, method="vertex-lmi")
-        cp = bisect(lambda r, p=p, k=k: _certify_box(scale_box(p, r), k, "CLARABEL")[0])
+        cp = bisect(lambda r, p=p, k=k: common_p_certifies(p, k, r))
         rect = bisect(lambda r, p=p, k=k: rectangle_certifies(p, k, r))
         gap = m.upper / m.lower - 1 if m.lower > 0 else np.inf
         lgap = min(m.upper, lmi.upper) / lmi.lower - 1 if lmi.lower > 0 else np.inf

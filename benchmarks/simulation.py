@@ -30,12 +30,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
+import sys
 import time
 
 import numpy as np
-import scipy
+from machine import results
 
 from folmi.models import Controller, IntervalMatrix, IntervalPlant, closed_loop
 from folmi.simulation import simulate, simulate_closed_loop, trapezoid_weights
@@ -154,7 +153,7 @@ def mixed_orders(direct_max: int) -> list[str]:
                 prev_d = td
             row = (f"| {name} | {states} | {N:.0e} | {tf:.3g} | {rf} | {td_s} | {rd} | {ratio} "
                    f"| {diff} | {err} |")
-            print(row, flush=True)
+            print(row, file=sys.stderr, flush=True)
             rows.append(row)
     return rows
 
@@ -181,24 +180,20 @@ def main() -> None:
     parser.add_argument("--mixed-only", action="store_true",
                         help="run the mixed-order part only")
     args = parser.parse_args()
-    load0 = os.getloadavg()[0]
-    if args.mixed_only:
-        rows = mixed_orders(args.mixed_direct_max)
-        text = "\n".join(rows) + f"\n\nload average {load0:.1f} at the start, " \
-            f"{os.getloadavg()[0]:.1f} at the end\n"
-        print(text)
-        if args.out:
-            with open(args.out, "w", encoding="utf-8") as fh:
-                fh.write(text)
-        return
+    with results(args.out, "benchmarks/simulation.py",
+                 "Simulation benchmark (benchmarks/simulation.py)"):
+        if args.mixed_only:
+            print("\n".join(mixed_orders(args.mixed_direct_max)))
+            return
+        run(args)
+
+
+def run(args) -> None:
 
     lines = [
-        "# Simulation benchmark (benchmarks/simulation.py)",
-        "",
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared), Python "
-        f"{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}. "
         f"t in [0, {T_FINAL:g}], x0 = [1, -1, 0.5], u = 0. Errors are max over the grid and "
-        "the states, against the exact Mittag-Leffler solution on the same grid.",
+        "the states, against the exact Mittag-Leffler solution on the same grid. Wall times "
+        "are best of 3 (1 for the O(N^2) schemes).",
         "",
         "| problem | N | folmi trapezoid (s) | error t >= 1 | error t < 1 | order t >= 1 "
         "| direct O(N^2) trapezoid (s) | speed-up | max diff direct | ABM O(N^2) (s) "
@@ -241,7 +236,7 @@ def main() -> None:
                 f"| {name} | {N:.0e} | {tf:.3g} | {e1:.1e} | {e0:.1e} | {order} | {direct} "
                 f"| {ratio} | {diff} | {abm} | {abm_ratio} | {abm_err} |"
             )
-            print(row, flush=True)
+            print(row, file=sys.stderr, flush=True)  # progress; the tables come at the end
             lines.append(row)
         t1k = np.linspace(0, T_FINAL, 1001)
         te, eres = best_time(5, simulate, A, alpha=alpha, t=t1k, x0=X0, method="exact")
@@ -257,17 +252,10 @@ def main() -> None:
             f"| {name} | {te:.3g} | {eres.ml_route} | {route_diff:.1e} | {te_big:.3g} "
             f"| {err100:.1e} | {abm100:.1e} |"
         )
-        print(row, flush=True)
+        print(row, file=sys.stderr, flush=True)
         exact_lines.append(row)
     mixed_lines = mixed_orders(args.mixed_direct_max)
-    loads = f"load average {load0:.1f} at the start, {os.getloadavg()[0]:.1f} at the end"
-    lines[2] += f" Wall times are best of 3 (1 for the O(N^2) schemes), {loads}."
-    text = "\n".join(lines + exact_lines + mixed_lines) + "\n"
-    print()
-    print(text)
-    if args.out:
-        with open(args.out, "w", encoding="utf-8") as fh:
-            fh.write(text)
+    print("\n".join(lines + exact_lines + mixed_lines))
 
 
 if __name__ == "__main__":

@@ -5,8 +5,9 @@ Compares, in the same process and on the same vertex stacks,
 * baseline: a straightforward CVXPY formulation with one constraint object per vertex,
   all vertices at once: maximise t subject to L_v(X) <= -t I for every vertex v,
   X >= t I (real form for the Hermitian X of Lemma 2), trace X = N, t <= 1;
-* folmi: ``folmi.stability.vertex_certificate`` (same normalisation, cutting planes:
-  solve on a few vertices, re-check all of them with numpy, add the violated ones).
+* folmi: ``folmi.certificates.vertex_certificate`` (same normalisation, cutting planes:
+  solve on a few vertices, re-check all of them with numpy, add the violated ones; with
+  Clarabel each solve is passed to the solver directly, without CVXPY).
 
 Both certificates are re-checked here with numpy, independently of folmi's own re-check:
 the table reports the largest eigenvalue of L_v(X) over all vertices (negative = holds)
@@ -15,13 +16,19 @@ and the smallest eigenvalue of X.
 Cases: (a) Example 1 of the paper with the order-1 controller of Table 1 (2,048 vertices,
 alpha = 0.75, Lemma 2); (b) benchmarks/data/bench-plant-4x4.toml with
 benchmarks/data/bench-controller-4x4.toml (8,192 vertices, alpha = 1.3, Lemma 3).
-Finally ``folmi verify`` is timed as a whole process on case (b).
+Then ``folmi verify`` as a whole process on 2^20 vertices
+(``benchmarks/data/bench-plant-2e20.toml``, by default and with ``--vertex-limit 2^24``;
+``bench-plant-2e20-zero.toml``, certified by zero exclusion) and on case (b): wall time, CPU
+time and peak resident memory of each process (``os.wait4``).
 
-Run from the repository root:  python benchmarks/verify_vertices.py
+Run from the repository root:  python benchmarks/verify_vertices.py [--out FILE]
+(``--rigor-only``, ``--large-only``: one part)
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import subprocess
 import sys
 import time
@@ -30,6 +37,7 @@ from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
+from machine import results
 
 import folmi
 from folmi.certificates import rigorous_vertex_check, vertex_certificate
@@ -134,41 +142,67 @@ def rigor_cost(pf: str, cf: str) -> tuple[float, float, float, float, bool]:
     return t_verify, t_plain, t_rig, t_exact, rig.holds and v.verdict == "certified"
 
 
-def large_case() -> None:
-    """`folmi verify` on 2^20 vertices (whole process): wall time and peak memory."""
-    import resource
+def timed_process(cmd: list[str]) -> tuple[subprocess.CompletedProcess, float, float, float]:
+    """(the finished process, wall s, CPU s, peak RSS MB) of one command: its own resource
+    use, from os.wait4 (not the maximum over all children so far)."""
+    import tempfile
 
-    pf, cf = "benchmarks/data/bench-plant-2e20.toml", "benchmarks/data/bench-controller-2e20.toml"
-    for extra in ([], ["--vertex-limit", str(2**24)]):
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "folmi", "verify", pf, cf, *extra],
-                              cwd=ROOT, capture_output=True, text=True)
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=err, text=True)
+        _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
-        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-        verdict = next((ln.split(":")[1].strip() for ln in proc.stdout.splitlines()
-                        if ln.strip().startswith("verdict:")), "?")
-        print(f"`folmi verify {pf} {cf} {' '.join(extra)}`: 2^20 vertices, {wall:.1f} s, "
-              f"peak RSS so far {rss:.0f} MB, exit {proc.returncode}, verdict {verdict}")
-    # a 2^20-vertex box that one common Lyapunov matrix does not certify: zero exclusion
-    pf, cf = "benchmarks/data/bench-plant-2e20-zero.toml", "examples/paper-table-1-nc1.toml"
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "folmi", "verify", pf, cf], cwd=ROOT,
-                          capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    kind = next((ln.split(":")[1].split(",")[0].strip() for ln in proc.stdout.splitlines()
-                 if ln.strip().startswith("certificate:")), "?")
-    verdict = next((ln.split(":")[1].strip() for ln in proc.stdout.splitlines()
-                    if ln.strip().startswith("verdict:")), "?")
-    print(f"`folmi verify {pf} {cf}`: 2^20 vertices, {wall:.1f} s, peak RSS so far "
-          f"{rss:.0f} MB, exit {proc.returncode}, verdict {verdict}, certificate {kind}")
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        done = subprocess.CompletedProcess(cmd, proc.returncode, out.read(), err.read())
+    return done, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+
+
+def _line(proc: subprocess.CompletedProcess, key: str) -> str:
+    return next((ln.split(":", 1)[1].strip() for ln in proc.stdout.splitlines()
+                 if ln.strip().startswith(key + ":")), "?")
+
+
+def large_case() -> None:
+    """`folmi verify` on 2^20 vertices (whole process): wall and CPU time, peak memory."""
+    print()
+    print("| `folmi verify` (whole process) | vertices | wall s | CPU s | peak RSS MB | exit | "
+          "verdict | certificate |")
+    print("|---|---:|---:|---:|---:|---:|---|---|")
+    runs = [("benchmarks/data/bench-plant-2e20.toml", "benchmarks/data/bench-controller-2e20.toml",
+             []),
+            ("benchmarks/data/bench-plant-2e20.toml", "benchmarks/data/bench-controller-2e20.toml",
+             ["--vertex-limit", str(2**24)]),
+            ("benchmarks/data/bench-plant-2e20-zero.toml", "examples/paper-table-1-nc1.toml", [])]
+    for pf, cf, extra in runs:
+        proc, wall, cpu, rss = timed_process([sys.executable, "-u", "-c", _RUN, pf, cf, *extra])
+        nv = folmi.load_plant(ROOT / pf).vertex_count
+        kind = _line(proc, "certificate").split(",")[0].split(" ")[0]
+        print(f"| `{pf} {cf}{' ' + ' '.join(extra) if extra else ''}` | {nv:,} | {wall:.1f} | "
+              f"{cpu:.1f} | {rss:.0f} | {proc.returncode} | {_line(proc, 'verdict')} | "
+              f"{kind} |", flush=True)
+
+
+# the folmi command line in a child whose own resource use os.wait4 reports
+_RUN = "import sys; from folmi.cli import main; sys.exit(main(['verify', *sys.argv[1:]]))"
 
 
 def main() -> None:
-    if "--rigor-only" in sys.argv:
-        return rigor_table()
-    if "--large-only" in sys.argv:
-        return large_case()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="also write the results (Markdown) to this file")
+    ap.add_argument("--rigor-only", action="store_true")
+    ap.add_argument("--large-only", action="store_true")
+    args = ap.parse_args()
+    with results(args.out, "benchmarks/verify_vertices.py"):
+        if args.rigor_only:
+            return rigor_table()
+        if args.large_only:
+            return large_case()
+        run()
+
+
+def run() -> None:
     # warm-up (imports, CVXPY/Clarabel first-call costs) on a tiny problem, not timed
     plant, As = vertex_stack(*CASES[0][1:])
     vertex_certificate(As[:4], plant.alpha, SOLVER)
@@ -198,15 +232,11 @@ def main() -> None:
     rigor_table()
     large_case()
     _, pf, cf = CASES[-1]
-    cmd = [sys.executable, "-m", "folmi", "verify", pf, cf]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    verdict = next((ln.split(":")[1].strip() for ln in proc.stdout.splitlines()
-                    if ln.strip().startswith("verdict:")), "?")
+    proc, wall, cpu, rss = timed_process([sys.executable, "-u", "-c", _RUN, pf, cf])
     print()
-    print(f"`folmi verify {pf} {cf}` (whole process, 10,000 samples): "
-          f"{wall:.2f} s, exit code {proc.returncode}, verdict {verdict}")
+    print(f"`folmi verify {pf} {cf}` (whole process, 10,000 samples): {wall:.2f} s wall, "
+          f"{cpu:.2f} s CPU, peak RSS {rss:.0f} MB, exit code {proc.returncode}, verdict "
+          f"{_line(proc, 'verdict')}")
 
 
 def rigor_table() -> None:

@@ -430,3 +430,80 @@ def test_progress_lines(capsys):
     assert err[0].startswith("folmi sweep: 2/4 tasks done") and "ETA" in err[0]
     assert "1 rows kept" in err[0]
     assert err[1].startswith("folmi sweep: 4/4 tasks done (1 error)") and "ETA" not in err[1]
+
+
+# --- timing never changes a number; a local cluster's warnings stay quiet (issue 27, D1-D4) ---
+
+def _timing_plant():
+    """α = 1, two states, three uncertain entries: the iterative method certifies it after
+    three LMI iterations, and a search cut short by a clock returns another controller."""
+    from folmi.models import IntervalMatrix, IntervalPlant
+
+    A0, dA = np.array([[-0.8, -2.0], [0.6, 0.7]]), np.array([[0.0, 0.6], [0.0, 0.0]])
+    B0, dB = np.array([[-0.3], [0.4]]), np.array([[0.03], [0.04]])
+    return IntervalPlant(1.0, IntervalMatrix(A0 - dA, A0 + dA), IntervalMatrix(B0 - dB, B0 + dB),
+                         np.array([[1.7, 1.1]]), "timing")
+
+
+def test_sweep_numbers_do_not_depend_on_timing(client, monkeypatch):
+    """Two runs of one small sweep give the same numbers, the second on a 'machine' so
+    loaded that every clock reading is an hour later (tasks in this process, on threads):
+    design budgets count LMI steps, not seconds.  With the former 60 s time limit the
+    second run stopped the local search at once and returned another controller."""
+    import types
+
+    from folmi.synthesis.iterative import continuation, driver, steps
+
+    plant = _timing_plant()
+    kw = dict(orders=[0], scale=[1.0], methods=["iterative"], samples=SAMPLES,
+              options={"homotopy": False})
+    first = folmi.sweep([plant], client=client, **kw)
+    t = [0.0]
+
+    def hour_later() -> float:
+        t[0] += 3600.0
+        return t[0]
+
+    slow = types.SimpleNamespace(perf_counter=hour_later)
+    for mod in (driver, continuation, steps):
+        monkeypatch.setattr(mod, "time", slow, raising=False)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=1,
+                            dashboard_address=None) as threads:
+        second = folmi.sweep([plant], client=threads, **kw)
+    assert first.loc[0, "verdict"] == "certified"
+    same = ["verdict", "exit_code", "lmi_status", "nominal_margin", "worst_margin",
+            "worst_vertex_margin", "worst_sample_margin", "certificate", "controller"]
+    assert first[same].to_dict("records") == second[same].to_dict("records")
+
+
+def test_sweep_keeps_distributed_warnings_off_its_output(caplog, monkeypatch):
+    """D1-D4: `folmi sweep` printed "distributed.nanny - WARNING - Worker process still
+    alive after 4.0 seconds, killing".  While a sweep runs its own LocalCluster, warnings
+    of distributed's loggers are not printed (errors are), and the cluster's worker
+    processes are started with silence_logs=ERROR."""
+    import logging
+
+    from folmi import sweep as sw
+
+    nanny = logging.getLogger("distributed.nanny")
+    with sw._quiet_distributed():
+        nanny.warning("still alive after 4.0 seconds")
+        nanny.error("a real error")
+    nanny.warning("outside the sweep")
+    said = [r.getMessage() for r in caplog.records if r.name == "distributed.nanny"]
+    assert said == ["a real error", "outside the sweep"]
+    seen = {}
+
+    class FakeCluster:
+        def __init__(self, **kwargs):
+            seen.update(kwargs)
+
+    monkeypatch.setattr(distributed, "LocalCluster", FakeCluster)
+    monkeypatch.setattr(distributed, "Client", lambda cluster: ("client", cluster))
+    import dask.distributed
+
+    monkeypatch.setattr(dask.distributed, "LocalCluster", FakeCluster)
+    monkeypatch.setattr(dask.distributed, "Client", lambda cluster: ("client", cluster))
+    c, cluster, owned = sw._connect(None, None, 1, 1.0)
+    assert owned and isinstance(cluster, FakeCluster)
+    assert seen["silence_logs"] == logging.ERROR and seen["n_workers"] == 1

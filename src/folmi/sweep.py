@@ -17,13 +17,15 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import math
 import os
 import socket
 import sys
 import time
 import uuid
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -729,8 +731,34 @@ def _connect(client: Any, scheduler: str | None, workers: int | None, timeout: f
         (os.cpu_count() or 1)
     cluster = LocalCluster(n_workers=workers or cores, threads_per_worker=1,
                            processes=True, host="127.0.0.1", dashboard_address=None,
-                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                           silence_logs=QUIET_LEVEL)
     return Client(cluster), cluster, True
+
+
+QUIET_LEVEL = logging.ERROR  # distributed's messages shown while a sweep runs its own cluster
+
+
+@contextmanager
+def _quiet_distributed() -> Iterator[None]:
+    """Only errors from distributed's loggers reach stderr: the ``distributed`` logger (whose
+    children, ``distributed.nanny`` and ``distributed.worker`` among them, inherit its
+    level) and its StreamHandlers are set to ERROR, as ``LocalCluster(silence_logs=ERROR)``
+    does in the worker processes.  A local cluster's routine warnings ("Worker process
+    still alive after 4.0 seconds, killing" when a busy worker is stopped at the end) are
+    not the sweep's output."""
+    log = logging.getLogger("distributed")
+    handlers = [h for h in log.handlers if isinstance(h, logging.StreamHandler)]
+    saved = log.level, [h.level for h in handlers]
+    log.setLevel(max(log.getEffectiveLevel(), QUIET_LEVEL))
+    for h in handlers:
+        h.setLevel(max(h.level, QUIET_LEVEL))
+    try:
+        yield
+    finally:
+        log.setLevel(saved[0])
+        for h, level in zip(handlers, saved[1], strict=True):
+            h.setLevel(level)
 
 
 def check_scheduler(address: str | None) -> None:
@@ -865,8 +893,11 @@ def execute(plan: Plan, client: Any = None) -> pd.DataFrame:
     c = cluster = None
     owned = started = False
     futures: list = []
+    quiet = ExitStack()
     try:
         if todo:
+            if client is None and not plan.scheduler:  # our own LocalCluster
+                quiet.enter_context(_quiet_distributed())
             c, cluster, owned = _connect(client, plan.scheduler, plan.workers,
                                          plan.connect_timeout)
             info = c.scheduler_info()
@@ -911,6 +942,7 @@ def execute(plan: Plan, client: Any = None) -> pd.DataFrame:
             c.close()
         if cluster is not None:
             cluster.close()
+        quiet.close()
         _unlock_out(plan.lock)
         plan.lock = None
     df = _frame(ordered())

@@ -22,6 +22,21 @@ def _ok(r: DesignResult) -> bool:
     return r.controller is not None and r.verdict == Verdict.CERTIFIED and r.spec_met
 
 
+DOUBLINGS = 20  # the search for a bad value doubles at most this often (then bisects 8 times)
+
+
+def _grow(lo: float, hi: float, good: Callable[[float], bool], deadline: float
+          ) -> tuple[float, float]:
+    """(lo, hi) with hi untested or bad: hi doubles while it is good, at most DOUBLINGS
+    times, so that the search ends by its own rule (a count of designs, not the clock)
+    unless ``objective_budget`` runs out first."""
+    for _ in range(DOUBLINGS):
+        if time.perf_counter() >= deadline or not good(hi):
+            break
+        lo, hi = hi, 2 * hi
+    return lo, hi
+
+
 def _bisect(lo: float, hi: float, good: Callable[[float], bool], deadline: float,
             rel: float = 0.02, steps: int = 8) -> float:
     """The last good value of a bisection on [lo, hi] (lo good, hi bad or untested)."""
@@ -57,17 +72,14 @@ def optimise(plant: IntervalPlant, order: int, func, opts: DesignOptions,
         rate = first.verification.decay_rate or 0.0
         lo = opts.decay
         hi = max(2 * max(rate, lo), lo + 0.1)
-        while time.perf_counter() < deadline and keep(run(plant, base.with_(decay=hi)), hi):
-            lo, hi = hi, 2 * hi
+        lo, hi = _grow(lo, hi, lambda s: keep(run(plant, base.with_(decay=s)), s), deadline)
         _bisect(lo, hi, lambda s: keep(run(plant, base.with_(decay=s)), s), deadline)
         out = best["r"]
         out.details["objective_result"] = {"name": "decay",
                                            "value": best["value"] or opts.decay}
     elif opts.objective == "margin":
         lo, hi = 1.0, 2.0
-        while time.perf_counter() < deadline and keep(
-                _on_box(run, plant, hi, base), hi):
-            lo, hi = hi, 2 * hi
+        lo, hi = _grow(lo, hi, lambda r: keep(_on_box(run, plant, r, base), r), deadline)
         _bisect(lo, hi, lambda r: keep(_on_box(run, plant, r, base), r), deadline)
         out = best["r"]
         rho = best["value"] or 1.0
