@@ -33,11 +33,11 @@ def commit() -> str:
     def git(*args: str) -> str:
         try:
             return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
-                                  timeout=30).stdout.strip()
+                                  timeout=30).stdout.rstrip("\n")
         except (OSError, subprocess.SubprocessError):
             return ""
 
-    head = git("rev-parse", "--short=10", "HEAD") or "unknown"
+    head = git("rev-parse", "--short=10", "HEAD").strip() or "unknown"
     dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "src", "benchmarks").splitlines()
              if ln[3:].endswith(".py")]
     if not dirty:
