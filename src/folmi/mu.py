@@ -726,14 +726,14 @@ def mu_margin(plant, controller, tolerance: float = 0.01, budget: float = 60.0, 
     say = progress or (lambda _m: None)
     fam = _Family(plant, controller, decay)
     history: list = []
-    crit = _upper(fam, 1e3, np.random.default_rng(seed), t0 + 0.3 * budget, tolerance, say) \
+    crit = _upper(fam, 1e3, np.random.default_rng(seed), t0 + 0.2 * budget, tolerance, say) \
         if fam.k else None
     upper = crit.scale if crit is not None else np.inf
     history.append({"stage": "upper", "upper": upper, "seconds": time.perf_counter() - t0})
     # the D-G bound at the peak frequency limits what the proof can reach: a quick proof
     # well below it first, then close to it
     lower, proof, hints = 0.0, None, []
-    est = _estimate(plant, controller, decay) if fam.k else np.inf
+    est = _estimate(plant, controller, decay, t0 + 0.6 * budget) if fam.k else np.inf
     cap = min(est, upper)
     target = cap * (1 - 4 * tolerance) if np.isfinite(cap) else 1.0
     proof_end = t0 + 0.85 * budget
@@ -791,7 +791,8 @@ def _refine_upper(fam, crit, lower: float, deadline: float, tol: float):
     return best
 
 
-def _grid_peak(data: _Data, points: int = 24) -> tuple[float, float] | None:
+def _grid_peak(data: _Data, points: int = 24, deadline: float | None = None
+               ) -> tuple[float, float] | None:
     """(ω, μ) at the largest numerical D–G bound of μ over a geometric grid about the
     moduli of A0's eigenvalues, refined near the peak (None: no finite data)."""
     eig = np.abs(np.linalg.eigvals(data.A0.mid))
@@ -801,6 +802,8 @@ def _grid_peak(data: _Data, points: int = 24) -> tuple[float, float] | None:
     best, x = None, None
     vals = []
     for w in om:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         p = _enclose(data, w, w)
         if p is None:
             vals.append(np.inf)
@@ -812,7 +815,9 @@ def _grid_peak(data: _Data, points: int = 24) -> tuple[float, float] | None:
         return None
     j = int(np.argmax(vals))
     best = (float(om[j]), float(vals[j]))
-    for w in np.linspace(om[max(j - 1, 0)], om[min(j + 1, len(om) - 1)], 9):
+    for w in np.linspace(om[max(j - 1, 0)], om[min(j + 1, len(vals) - 1)], 9):
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         p = _enclose(data, w, w)
         if p is None:
             continue
@@ -822,10 +827,10 @@ def _grid_peak(data: _Data, points: int = 24) -> tuple[float, float] | None:
     return best
 
 
-def _estimate(plant, controller, decay: float) -> float:
+def _estimate(plant, controller, decay: float, deadline: float | None = None) -> float:
     """1 / the peak of the numerical D–G bound of μ over frequency (inf if it is 0)."""
     data = _data(plant, controller, decay)
     if data is None:
         return 0.0
-    peak = _grid_peak(data)
+    peak = _grid_peak(data, deadline=deadline)
     return 0.0 if peak is None else 1.0 / peak[1] if peak[1] > 0 else np.inf
