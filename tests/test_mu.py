@@ -209,3 +209,43 @@ def test_certificate_file_rejects_malformed_intervals(small, small_cert):
                 [{"omega": [0.0, 1.0], "d": [1.0, 2.0], "g": [0.0]}]):
         with pytest.raises(folmi.InputError):
             certfile.parse({**data, "intervals": bad})
+
+
+# ---------------------------------------------------------------- commands
+def test_verify_falls_back_to_mu_when_the_vertices_are_not_enumerated(small, monkeypatch,
+                                                                       tmp_path):
+    from folmi import stability
+    from folmi.cli import main
+
+    plant, ctrl = small
+    failed = Certificate("norm-bound-lmi", False, note="forced to fail")
+    monkeypatch.setattr(stability, "_certify_common", lambda *a, **k: failed)
+    v = folmi.verify(plant, ctrl, vertex_limit=2, samples=200, budget=30)
+    assert v.certificate.kind == "mu-scaling" and v.certificate.holds
+    assert str(v.verdict) == "certified"
+    data = certfile.certificate_dict(plant, ctrl, v.certificate)
+    (tmp_path / "p.toml").write_text(SMALL_PLANT)
+    (tmp_path / "k.toml").write_text(SMALL_CONTROLLER)
+    (tmp_path / "c.json").write_text(json.dumps(data))
+    assert main(["check-certificate", str(tmp_path / "p.toml"), str(tmp_path / "k.toml"),
+                 str(tmp_path / "c.json")]) == 0
+
+
+def test_margin_command_with_method_mu_writes_valid_json(tmp_path, capsys):
+    import jsonschema
+
+    from folmi.cli import main
+
+    (tmp_path / "p.toml").write_text('alpha = 0.8\nC = [[1.0]]\nB = [[0.0]]\n'
+                                     '[A]\nlower = [[-1.5]]\nupper = [[-0.5]]\n')
+    (tmp_path / "k.toml").write_text("order = 0\nD_C = [[0.0]]\n")
+    out = tmp_path / "m.json"
+    code = main(["margin", str(tmp_path / "p.toml"), str(tmp_path / "k.toml"), "--method",
+                 "mu", "--budget", "20", "--tolerance", "0.05", "--samples", "100",
+                 "--json", str(out)])
+    assert code == 0  # ρ* = 2 > 1: certified
+    data = json.loads(out.read_text())
+    jsonschema.validate(data, folmi.json_schema("margin"))
+    m = data["margin"]
+    assert m["lower_certificate"] == "mu-scaling" and 1.9 < m["lower"] <= 2.0 <= m["upper"]
+    assert "D-G scalings of mu" in capsys.readouterr().out
