@@ -35,6 +35,7 @@ above decides.  Memory and time grow with k² and N³ per interval; no vertex is
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -49,6 +50,18 @@ __all__ = ["MuCertificate", "Scaling", "mu_certificate", "check_scalings", "mu_u
 MAX_INTERVALS = 2048  # frequency intervals of one proof, at most
 INITIAL_INTERVALS = 48  # geometric grid the covering starts from
 MAX_SPLITS = 40  # halvings of one interval before the proof gives up there
+
+
+def _one_thread(fn):
+    """Run with one BLAS thread: the products here are small (k, N <= a few hundred), and a
+    multithreaded BLAS on a busy machine made them 7-16x slower (measured here)."""
+    @functools.wraps(fn)
+    def run(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1, user_api="blas"):
+            return fn(*args, **kwargs)
+    return run
 
 
 # ---------------------------------------------------------------- complex balls
@@ -463,6 +476,7 @@ def _scalings(M: np.ndarray, x0: np.ndarray | None = None, iters: int = 200):
     return d, x[k:] * d, val, x
 
 
+@_one_thread
 def mu_upper(M) -> tuple[float, np.ndarray, np.ndarray]:
     """A numerical upper bound β of μ(M) for real diagonal uncertainty (D–G scalings:
     β² = min λ_max(M̃ᴴM̃ + j(G̃M̃ − M̃ᴴG̃))), with the scalings (d, g) for M / β; M (k, k)
@@ -486,6 +500,7 @@ class MuBound:
     lower: np.ndarray
 
 
+@_one_thread
 def mu_bounds(plant, controller, omega, decay: float = 0.0) -> MuBound:
     """Numerical upper and lower bounds of μ(M(ω e^{iαπ/2})) for the box as written, at
     each frequency ω (rad/s in λ = s^α units); 1 / max upper estimates the robust margin."""
@@ -558,6 +573,7 @@ class MuCertificate:
     stats: dict = field(default_factory=dict)
 
 
+@_one_thread
 def mu_certificate(plant, controller, decay: float = 0.0, hints=None,
                    max_intervals: int = MAX_INTERVALS, deadline: float | None = None,
                    precheck: bool = True) -> MuCertificate:
@@ -681,6 +697,7 @@ def _first_proved(data: _Data, a: float, b: float, cands: list, halvings: int):
     return None
 
 
+@_one_thread
 def check_scalings(plant, controller, intervals, decay: float = 0.0) -> tuple[bool, str]:
     """Re-prove a list of :class:`Scaling` for the box as written (no solver): A0 stable,
     the intervals cover [0, R] with R computed here, and every interval's scalings hold."""
@@ -712,12 +729,13 @@ def check_scalings(plant, controller, intervals, decay: float = 0.0) -> tuple[bo
 
 
 # ---------------------------------------------------------------- the margin
+@_one_thread
 def mu_margin(plant, controller, tolerance: float = 0.01, budget: float = 60.0, seed: int = 0,
               decay: float = 0.0, progress=None):
     """Certified bounds on the robust margin by μ: ``lower`` proved by D–G scalings on the
     box scaled by it, ``upper`` a member proved unstable (:func:`folmi.robust_margin` with
     ``method="mu"`` validates the arguments and calls this)."""
-    from .margin import RobustMargin, _Family, _upper
+    from .margin import RobustMargin, _Family, _member_if_unstable, _upper
     from .stability import Verdict
     from .uncertainty import scale_box
 
@@ -759,6 +777,17 @@ def mu_margin(plant, controller, tolerance: float = 0.01, budget: float = 60.0, 
             target = (lower + target) / 2
         if lower > 0 and target <= lower * (1 + tolerance / 16):
             break
+    if fam.k and lower > 0 and upper / lower - 1 >= tolerance:
+        for rho, sgn in _boundary_vertices(plant, controller, decay, deadline):
+            if rho >= upper:
+                break
+            for f in (1 + 1e-9, 1 + 1e-6, 1 + 1e-3):  # just past the boundary crossing
+                cm = _member_if_unstable(fam, rho * f, sgn) if rho * f < upper else None
+                if cm is not None and cm.scale < upper:
+                    crit, upper = cm, cm.scale
+                    say(f"margin: unstable member at scale {upper:.6g} (a real mu lower "
+                        "bound on the boundary)")
+                    break
     if crit is not None and lower > 0 and upper / lower - 1 >= tolerance:
         crit = _refine_upper(fam, crit, lower, deadline, tolerance)
         upper = crit.scale
@@ -769,6 +798,51 @@ def mu_margin(plant, controller, tolerance: float = 0.01, budget: float = 60.0, 
         "budget" if time.perf_counter() >= proof_end else "mu bound"
     return RobustMargin(lower, upper, tolerance, crit, 0.0, 0, time.perf_counter() - t0,
                         verdict, None, history, reason, mu=proof)
+
+
+def _boundary_vertices(plant, controller, decay: float, deadline: float, points: int = 24):
+    """Sign patterns s with a real eigenvalue t of diag(s) M(λ) at a boundary point λ, as
+    large as found (greedy coordinate flips from the singular vectors' signs): the vertex
+    δ = s of the box scaled by 1/t has det(I − diag(δ/t·t)M) = 0, an eigenvalue at λ.
+    Returns [(1/t, s)] sorted by scale (a heuristic; each member is then proved)."""
+    from .lft import lft
+
+    L = lft(plant, controller)
+    A0 = L.A0 + decay * np.eye(L.A0.shape[0]) if decay else L.A0
+    eig = np.abs(np.linalg.eigvals(A0)) if A0.size else np.ones(1)
+    lo = max(float(np.min(eig, initial=1.0)) / 100, 1e-12)
+    om = np.concatenate([[0.0], np.geomspace(lo, max(float(np.max(eig, initial=1.0)) * 100,
+                                                      lo * 10), points)])
+    out = []
+    for w in om:
+        if time.perf_counter() > deadline:
+            break
+        M = L.M(L.boundary(w))
+        u, _sv, vh = np.linalg.svd(M)
+        sgn = np.sign(np.real(u[:, 0] * vh[0]))  # δ_i w_i ≈ v_i with w = M v
+        sgn[sgn == 0] = 1.0
+        best = _top_real(sgn, M)
+        for _sweep in range(3):  # greedy flips
+            improved = False
+            for i in range(L.k):
+                sgn[i] = -sgn[i]
+                val = _top_real(sgn, M)
+                if val > best:
+                    best, improved = val, True
+                else:
+                    sgn[i] = -sgn[i]
+            if not improved:
+                break
+        if best > 0:
+            out.append((1.0 / best, sgn.copy()))
+    return sorted(out, key=lambda c: c[0])[:6]
+
+
+def _top_real(sgn: np.ndarray, M: np.ndarray) -> float:
+    """The largest real eigenvalue of diag(sgn) M (0 if none)."""
+    ev = np.linalg.eigvals(sgn[:, None] * M)
+    real = ev[np.abs(ev.imag) <= 1e-9 * np.maximum(1.0, np.abs(ev))].real
+    return float(real.max()) if real.size and real.max() > 0 else 0.0
 
 
 def _refine_upper(fam, crit, lower: float, deadline: float, tol: float):
