@@ -1,7 +1,9 @@
 """Tests that kill surviving mutants of folmi.valueset (tools/mutation.py): each asserts a
-fact, checked in exact arithmetic (Fractions) or against an analytic answer, or a capability
-with a stated slack (boxes whose exact robust-stability margin is known in closed form,
-proved a few percent inside it within the default budget, refused a few percent outside)."""
+fact, checked in exact arithmetic (Fractions, arb) or against an analytic answer, or a
+capability with a stated slack (boxes whose exact robust-stability margin is known in closed
+form, proved a few percent inside it within the default budget, refused a few percent
+outside), or a count of the work done (intervals, hull directions) that follows from margins
+computed here in closed form, with room to spare; never a wall-clock time."""
 
 from __future__ import annotations
 
@@ -71,10 +73,16 @@ def test_analytic_boxes_are_proved_just_inside_their_margin(name, box, margin, o
     assert inside.holds is True
     assert 64 <= inside.intervals <= MAX_INTERVALS  # at least the 64 first intervals
     assert np.isfinite(inside.omega_max) and inside.omega_max >= 1.01 * omega
+    # R is the largest ∞-norm of a vertex loop (the norm is convex, so it bounds every
+    # member's), not a multiple of it: the frequencies covered are no more than needed
+    norm, _ = _exact_loop_norms(box(0.97 * margin), K0, 0.0)
+    assert inside.omega_max <= (1 + 1e-6) * float(norm)
     outside = zero_exclusion(box(1.03 * margin), K0)
     assert outside.holds is False and outside.intervals > 0
     assert outside.omega is not None and abs(outside.omega - omega) <= 0.05 * omega
     assert np.isfinite(outside.omega_max) and outside.omega_max > outside.omega
+    norm, _ = _exact_loop_norms(box(1.03 * margin), K0, 0.0)
+    assert outside.omega_max <= (1 + 1e-6) * float(norm)
 
 
 def test_the_order_argument_overrides_the_plants():
@@ -433,7 +441,7 @@ def test_overflow_failures_report_no_interval_and_an_infinite_bound(monkeypatch)
                       IntervalMatrix.certain([[1e300], [1e300]]), [[1e300, 1e300]])
     z = zero_exclusion(p, Controller.static([[1e10]]))
     assert z.holds is False and z.intervals == 0 and z.omega_max == np.inf
-    assert "overflow" in z.note
+    assert z.note == "closed-loop entries overflow"  # the first exit: loop_scale is inf
     monkeypatch.setattr(vs, "loop_scale", lambda *a, **kw: 1.0)
     n, e = 3, 350
     A0 = RNG.normal(size=(n, n)) * 2.0**e
@@ -444,7 +452,7 @@ def test_overflow_failures_report_no_interval_and_an_infinite_bound(monkeypatch)
     with np.errstate(all="ignore"):
         z = zero_exclusion(q, K0)
     assert z.holds is False and z.intervals == 0 and z.omega_max == np.inf
-    assert "overflow" in z.note
+    assert z.note == "characteristic polynomial overflows"  # the second exit
 
 
 
@@ -476,7 +484,7 @@ def test_boxes_touching_the_boundary_are_refused_where_they_touch():
     assert abs(z.scores[0] / z.scores[1] - 20 / 11) <= 1e-9
     one = _one_entry()
     z = zero_exclusion(one, K0)
-    assert z.holds is False and z.intervals > 0
+    assert z.holds is False and 64 <= z.intervals <= MAX_INTERVALS  # the cover it reached
     assert abs(z.omega - math.sqrt(8.75)) <= 1e-6 and z.omega < z.omega_max < np.inf
     assert z.scores.shape == (1,) and abs(z.scores[0] / _one_entry_score(z, one) - 1) <= 1e-9
     assert zero_exclusion(_one_entry(-1.5, 0.25), K0).holds  # below: a1 + a2 <= -0.25
@@ -489,11 +497,290 @@ def test_a_search_that_runs_out_of_rounds_or_intervals_refuses(monkeypatch):
 
     one = _one_entry()
     z = zero_exclusion(one, K0, max_intervals=100)  # the budget
-    assert z.holds is False and 0 < z.intervals <= 100 and "omega" in z.note
+    # the cover it stopped at: within the budget, and more than half of it (one more
+    # bisection of the unproved intervals would have passed it)
+    assert z.holds is False and 50 < z.intervals <= 100 and "omega" in z.note
     assert abs(z.omega - math.sqrt(8.75)) <= 0.1 and z.omega < z.omega_max < np.inf
     assert abs(z.scores[0] / _one_entry_score(z, one) - 1) <= 1e-9
     monkeypatch.setattr(vs, "MAX_ROUNDS", 3)  # the rounds
     z = zero_exclusion(one, K0)
-    assert z.holds is False and z.intervals > 0 and "omega" in z.note
+    assert z.holds is False and 64 <= z.intervals <= MAX_INTERVALS and "omega" in z.note
     assert abs(z.omega - math.sqrt(8.75)) <= 0.1 and z.omega < z.omega_max < np.inf
     assert abs(z.scores[0] / _one_entry_score(z, one) - 1) <= 1e-9
+
+
+# ----------------------------------------------------------------- refusals, helpers (issue 20)
+def test_a_box_far_outside_its_margin_is_refused_in_the_first_round():
+    """[[a1, 3], [−3, a2]], a1, a2 in [−4, 2] (3x the margin): p(iω) = a1 a2 + 9 − ω² −
+    iω(a1 + a2) has 0 inside the hull of its vertex values on a band of frequencies wider
+    than the first intervals, so a first-round centre falls in it and the search stops
+    there: the refusal counts at least the interval it failed on and at most the 64 first,
+    and at the frequency it names, 0 is in the hull of the exact vertex values."""
+    z = zero_exclusion(_diagonal(-1.0, 3.0), K0)
+    assert z.holds is False and 1 <= z.intervals <= 64
+    w = _q(z.omega)
+    pts = [(a1 * a2 + 9 - w * w, -w * (a1 + a2)) for a1 in (-4, 2) for a2 in (-4, 2)]
+    pts = sorted(set(pts))  # three distinct points (a1 = 2, a2 = −4 and a1 = −4, a2 = 2 agree)
+    assert len(pts) == 3
+    cross = [x1 * y2 - x2 * y1 for (x1, y1), (x2, y2) in zip(pts, pts[1:] + pts[:1], strict=True)]
+    assert sum(cross) != 0  # twice the signed area: a proper triangle
+    assert all(c >= 0 for c in cross) or all(c <= 0 for c in cross)  # 0 in it
+    assert z.scores is not None and z.scores.shape == (2,) and np.all(z.scores > 0)
+
+
+def test_loop_scale_of_overflowing_data_is_inf_whatever_the_callers_errstate():
+    """Entries near 1e300: the bound overflows (and meets 0 · inf in the products), and
+    loop_scale says so by returning inf, also when the caller makes floating-point
+    exceptions raise (it must not depend on numpy's global error state)."""
+    for C in ([[1e300, 0.0]], [[1e300, 1e300]]):
+        p = IntervalPlant(1.0, IntervalMatrix([[-1e300, 0.0], [0.0, -1e300]],
+                                              [[-0.5e300, 0.0], [0.0, -1e300]]),
+                          IntervalMatrix.certain([[1e300], [1e300]]), C)
+        with np.errstate(all="raise"):
+            assert loop_scale(p, Controller.static([[1e10]]), 0.0) == np.inf
+    q = IntervalPlant(1.0, IntervalMatrix.certain([[1e308, 1e308], [1e308, 1e308]]),
+                      IntervalMatrix.certain([[0.0], [0.0]]), [[1.0, 0.0]])
+    with np.errstate(all="raise"):
+        assert loop_scale(q, K0, 0.0) == np.inf  # the row sum alone overflows
+
+
+def test_blocks_partition_the_vertices_within_the_memory_bound():
+    """_blocks(V, G): consecutive, disjoint slices that cover 0..V−1, each of at most
+    max(1, BLOCK // G) vertices (at most BLOCK values, or one vertex when the frequencies
+    alone exceed BLOCK), and all but the last exactly that many (no more products than
+    the bound needs)."""
+    from folmi.valueset import BLOCK, _blocks
+
+    for V, G in ((1, 1), (5, 1), (BLOCK + 3, 1), (3 * BLOCK // 2, 2), (1000, 2**10),
+                 (7, BLOCK), (3, 2 * BLOCK), (4, 4 * BLOCK + 1), (0, 5)):
+        step = max(1, BLOCK // G)
+        blocks = [s.indices(V) for s in _blocks(V, G)]  # (start, stop, step) of each
+        assert all(b[2] == 1 for b in blocks)
+        assert [b[0] for b in blocks] == [0, *(b[1] for b in blocks)][:len(blocks)], (V, G)
+        assert (blocks[-1][1] if blocks else 0) == V
+        assert all(1 <= b[1] - b[0] <= step for b in blocks)
+        assert all(b[1] - b[0] == step for b in blocks[:-1])
+        assert len(blocks) == -(-V // step)
+
+
+def test_octagon_filter_keeps_little_of_a_round_cloud_and_only_a_triangles_corners():
+    """_outside_octagon (Akl-Toussaint with 16 evenly spread directions): it keeps every
+    hull vertex, and of n points uniform in a disk it keeps the 16 extreme points and the
+    points outside their polygon, about 1 − 8 sin(π/8)/π = 2.6 % of n (the area outside an
+    inscribed regular 16-gon; here n = 20000, allowed 3.5 %, 7 standard deviations above),
+    wherever the disk is.  Of a cloud whose hull is a triangle (its corners among the
+    points) it keeps the three corners only."""
+    from scipy.spatial import ConvexHull
+
+    from folmi.valueset import _outside_octagon
+
+    rng = np.random.default_rng(7)
+    n = 20000
+    for centre in ((0.0, 0.0), (5.0, -3.0), (-40.0, 7.0)):
+        r, t = np.sqrt(rng.uniform(size=n)), rng.uniform(0, 2 * np.pi, size=n)
+        pts = np.column_stack([r * np.cos(t), r * np.sin(t)]) * 2 + np.array(centre)
+        kept = _outside_octagon(pts)
+        assert len(kept) <= 0.035 * n + 32, centre  # the 16 extreme points, maybe twice
+        kept_set = set(map(tuple, kept))
+        assert all(tuple(v) in kept_set for v in pts[ConvexHull(pts).vertices])
+    corners = np.array([[1.0, 1.0], [4.0, 2.0], [2.0, 5.0]])
+    pts = np.vstack([corners, rng.dirichlet(np.ones(3), size=5000) @ corners])
+    kept = np.unique(_outside_octagon(pts), axis=0)
+    assert np.array_equal(kept, np.unique(corners, axis=0))
+
+
+def test_hull_direction_is_none_when_0_is_on_the_hulls_boundary():
+    """0 = (2/3)·a + (1/3)·(−2a) exactly (−2a is exact in floating point): 0 lies on the
+    segment [a, −2a], so no direction separates it from the points, alone or with others
+    (0 then on an edge of, or inside, their hull)."""
+    rng = np.random.default_rng(201)
+    for _ in range(100):
+        a = rng.normal(size=2) * 10.0 ** rng.uniform(-3, 3)
+        for pts in (np.array([a, -2 * a]), np.vstack([a, -2 * a, rng.normal(size=(2, 2))])):
+            assert _hull_direction(pts[:, 0], pts[:, 1]) is None, pts
+
+
+def test_hull_direction_on_random_clouds_about_0():
+    """Clouds around 0, with 0 inside or outside their hull (decided by Qhull's facet
+    equations, clouds within 1e-9 of the boundary left out): None exactly when 0 is
+    inside, else the best separating direction."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(202)
+    seen = {True: 0, False: 0}
+    for t in range(600):  # every other one a triangle, nearer 0
+        n, shift = (3, 1.5) if t % 2 else (int(rng.integers(4, 12)), 4.0)
+        pts = rng.normal(size=(n, 2)) * rng.uniform(0.1, 3, size=2) \
+            + rng.normal(size=2) * rng.uniform(0, shift)
+        off = ConvexHull(pts).equations[:, 2].max()  # > 0: 0 outside some facet
+        if abs(off) < 1e-9:
+            continue
+        seen[bool(off < 0)] += 1
+        if off < 0:
+            assert _hull_direction(pts[:, 0], pts[:, 1]) is None
+        else:
+            _check_direction(pts)
+    assert min(seen.values()) >= 100  # both kinds were tried
+
+
+def test_hull_direction_of_collinear_points_symmetric_about_the_nearest_point():
+    """Collinear points on a line at distance d from 0, with the two ends at equal distance
+    from 0 and the others on one side of the foot of the perpendicular: the nearest point
+    of their hull is that foot, between the ends (distance d), whatever the inner points."""
+    rng = np.random.default_rng(203)
+    for _ in range(100):
+        t = rng.uniform(0, 2 * np.pi)
+        along, normal = np.array([np.cos(t), np.sin(t)]), np.array([-np.sin(t), np.cos(t)])
+        s = np.concatenate([[-2.0, 2.0], rng.uniform(0.1, 1.5, size=int(rng.integers(1, 8)))])
+        d = rng.uniform(0.5, 3)
+        pts = normal * d + s[:, None] * along
+        u = _hull_direction(pts[:, 0], pts[:, 1])
+        assert u is not None
+        assert (pts @ u).min() >= d * (1 - 1e-9)
+
+
+def test_value_set_basis_at_a_worst_case_order():
+    """_basis encloses ω^k cos kφ' and ω^k sin kφ' for every order α' within ALPHA_REL·α of
+    α (φ' = α'π/2; checked at both ends, arb at 300 bits).  The order α = 1.9759063065286424
+    with N = 42 is one of the hardest (found by a search over orders): φ̂ = fl(απ̂/2) and
+    fl(42 φ̂) both err away from 42 φ' for α' = α(1 + 16u), where |sin 42φ| is near 1, so
+    the true error is about 72 % of the radius there (elsewhere far less)."""
+    import flint
+
+    from folmi.lmi.rigorous import ALPHA_REL
+    from folmi.valueset import _basis
+
+    alpha, N = 1.9759063065286424, 42
+    omega = np.array([1.0, 0.75])
+    B = _basis(omega, alpha * np.pi / 2, N)
+    G = len(omega)
+    flint.ctx.prec = 300
+    try:
+        for sgn in (-1, 1):
+            a2 = Fraction(alpha) * (1 + sgn * _q(ALPHA_REL))
+            ph = flint.arb(flint.fmpq(a2.numerator, a2.denominator)) * flint.arb.pi() / 2
+            for g, w in enumerate(omega):
+                wk = flint.arb(1)
+                for k in range(N + 1):
+                    for col, val in ((g, wk * (k * ph).cos()), (G + g, wk * (k * ph).sin())):
+                        mid = flint.arb(flint.fmpq(*_q(B.mid[k, col]).as_integer_ratio()))
+                        rad = flint.arb(flint.fmpq(*_q(B.rad[k, col]).as_integer_ratio()))
+                        assert abs(val - mid) <= rad, (sgn, w, k, col)
+                    wk = wk * flint.arb(flint.fmpq(*_q(w).as_integer_ratio()))
+    finally:
+        flint.ctx.prec = 53
+
+
+def _first_round(alpha: float, lo: float, hi: float):
+    """For the 1x1 box a in [lo, hi] (lo < hi < 0, R = |lo|): the 64 first intervals' need
+    h·|p'| (p(s) = s − a, so |∂p/∂ω| = 1 and h = R/128), and per interval centre the margin
+    of the centre direction (p at the mid value of a) and the distance of the value set (the
+    segment s − [lo, hi]) from 0, each divided by the need; closed forms, in doubles."""
+    need = abs(lo) / 128
+    c = (np.arange(64) + 0.5) * 2 * need
+    s = c * np.exp(1j * alpha * np.pi / 2)
+    v = np.stack([s - lo, s - hi])
+    u = v.mean(axis=0) / np.abs(v.mean(axis=0))
+    centre = (v * np.conj(u)).real.min(axis=0) / need
+    d = v[1] - v[0]
+    t = np.clip(-(v[0] * np.conj(d)).real / np.abs(d) ** 2, 0, 1)
+    return centre, np.abs(v[0] + t * d) / need
+
+
+@pytest.mark.parametrize("alpha, lo, hi, best", [(1.0, -10.0, -0.1, False),
+                                                (1.66, -10.0, -0.2, True)])
+def test_first_intervals_that_a_direction_proves_are_not_split(alpha, lo, hi, best):
+    """An interval is proved at once when the centre direction's margin exceeds h·sup|p'|,
+    or, where that margin is at most half of it, when the best direction's is (the hull
+    direction is then tried).  On these 1x1 boxes every first interval is of one of these
+    kinds with room to spare (checked in closed form: margins >= 1.2x, or <= 0.35x and a
+    distance >= 1.4x), so the box is proved by exactly the 64 first intervals.  For α = 1
+    the centre direction does it everywhere (margin (0.5 + ω²)/|(5.05, ω)| >= 0.1 against a
+    need of 10/128); for α = 1.66 the value set turns across 0 and 27 intervals need the
+    best direction."""
+    centre, dist = _first_round(alpha, lo, hi)
+    assert np.all((centre >= 1.2) | ((centre <= 0.35) & (dist >= 1.4)))
+    assert np.any(centre <= 0.35) == best
+    p = IntervalPlant(alpha, IntervalMatrix([[lo]], [[hi]]), IntervalMatrix.certain([[0.0]]),
+                      [[1.0]])
+    z = zero_exclusion(p, K0)
+    assert z.holds and z.intervals == 64
+
+
+def test_the_budget_allows_a_cover_of_exactly_that_many_intervals(monkeypatch):
+    """The cover starts with 64 intervals and each bisection adds one; after round r it is
+    what the MAX_ROUNDS = r exit reports, and it grows every round (a round that bisects
+    nothing has proved the box).  A budget of M intervals lets the search go on while the
+    next cover has at most M: with M a cover size it stops exactly there, with M − 1 at the
+    cover before.  The MAX_ROUNDS = 1 exit names the least-margin first interval: the
+    touching frequency to within the first intervals' spacing (R/64 = 0.07)."""
+    import folmi.valueset as vs
+
+    one = _one_entry()
+    rounds = vs.MAX_ROUNDS
+    covers = [64]
+    for r in (1, 2, 3):
+        monkeypatch.setattr(vs, "MAX_ROUNDS", r)
+        z = zero_exclusion(one, K0)
+        assert z.holds is False
+        covers.append(z.intervals)
+        if r == 1:
+            assert abs(z.omega - math.sqrt(8.75)) <= 0.1
+    monkeypatch.setattr(vs, "MAX_ROUNDS", rounds)
+    assert all(a < b for a, b in zip(covers, covers[1:], strict=False)), covers
+    for before, cover in zip(covers, covers[1:], strict=False):
+        assert zero_exclusion(one, K0, max_intervals=cover).intervals == cover
+        assert zero_exclusion(one, K0, max_intervals=cover - 1).intervals == before
+
+
+def _segment_nearest(v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
+    d = v1 - v0
+    return v0 + np.clip(-(v0 * np.conj(d)).real / np.abs(d) ** 2, 0, 1) * d
+
+
+def test_a_direction_found_for_an_interval_is_handed_to_its_halves(monkeypatch):
+    """An interval not proved even by the best direction u (computed from the hull of the
+    vertex values at its centre) is bisected, and its halves try u besides their own centre
+    direction, so no new hull direction is needed where u still separates.  On the 1x1 box
+    a in [−10, −0.08], α = 1.5, in closed form: every first interval is proved by its centre
+    direction (margin >= 1.2x the need), or has a centre margin <= 0.35x and is proved by u
+    (>= 1.4x), or has a centre margin <= 0.35x and u gives <= 0.9x (bisected); each half of
+    those is proved by u (>= 1.4x its need) or by its centre direction, and at least one half
+    only by u.  So the proof takes 64 + (bisected) intervals and exactly one hull direction
+    per first interval that tried one (none for the halves)."""
+    import folmi.valueset as vs
+
+    alpha, lo, hi = 1.5, -10.0, -0.08
+    need = abs(lo) / 128
+    rot = np.exp(1j * alpha * np.pi / 2)
+
+    def values(w):  # the two vertex values p(s) = s − a at s = w e^{iφ}
+        return np.stack([w * rot - lo, w * rot - hi])
+
+    def margin(v, u, need):
+        return (v * np.conj(u)).real.min(axis=0) / need
+
+    c = (np.arange(64) + 0.5) * 2 * need
+    v = values(c)
+    centre = margin(v, v.mean(axis=0) / np.abs(v.mean(axis=0)), need)
+    q = _segment_nearest(v[0], v[1])
+    best = np.abs(q) / need
+    by_centre, by_best = centre >= 1.2, (centre <= 0.35) & (best >= 1.4)
+    split = (centre <= 0.35) & (best <= 0.9)
+    assert np.all(by_centre | by_best | split) and split.any()
+    only_u = 0
+    for g in np.flatnonzero(split):
+        halves = values(c[g] + np.array([-0.5, 0.5]) * need)
+        own = margin(halves, halves.mean(axis=0) / np.abs(halves.mean(axis=0)), need / 2)
+        inherited = margin(halves, q[g] / abs(q[g]), need / 2)
+        assert np.all((inherited >= 1.4) | (own >= 1.2))
+        only_u += int(np.sum((inherited >= 1.4) & (own <= 0.35)))
+    assert only_u >= 1
+    calls = []
+    hull_direction = vs._hull_direction
+    monkeypatch.setattr(vs, "_hull_direction", lambda x, y: calls.append(1) or hull_direction(x, y))
+    p = IntervalPlant(alpha, IntervalMatrix([[lo]], [[hi]]), IntervalMatrix.certain([[0.0]]),
+                      [[1.0]])
+    z = zero_exclusion(p, K0)
+    assert z.holds and z.intervals == 64 + int(split.sum())
+    assert len(calls) == int(by_best.sum() + split.sum())
