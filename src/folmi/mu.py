@@ -425,7 +425,7 @@ def _phi(M: np.ndarray, x: np.ndarray):
     D^-½ H D^-½ = I − Φ, so H ≻ 0 iff λ_max(Φ) < 1.  Returns (eigenvalues, eigenvectors,
     M̃, g̃)."""
     k = M.shape[0]
-    ld, gt = x[:k], x[k:]
+    ld, gt = np.clip(x[:k], -300, 300), x[k:]
     Mt = M * np.exp((ld[:, None] - ld[None, :]) / 2)
     Gm = gt[:, None] * Mt
     P = Mt.conj().T @ Mt + 1j * (Gm - Gm.conj().T)
@@ -437,10 +437,18 @@ def _objective(x: np.ndarray, M: np.ndarray, tau: float, reg: float):
     """A smooth maximum τ log Σ exp(λ_i / τ) of the eigenvalues of Φ(x), and its gradient
     (∂λ/∂x from the eigenvectors: Hellmann–Feynman)."""
     k = M.shape[0]
-    w, V, Mt, gt = _phi(M, x)
+    try:
+        with np.errstate(all="ignore"):
+            w, V, Mt, gt = _phi(M, x)
+    except (np.linalg.LinAlgError, ValueError):  # overflow: a bad step of the line search
+        return 1e300, np.zeros_like(x)
+    # eigenvalues below 0 are floored: H ≻ 0 needs λ < 1, and pushing them further only
+    # grows G, which the interval proofs pay for
+    active = w > 0
+    w = np.maximum(w, 0.0)
     top = w.max()
     e = np.exp((w - top) / tau)
-    p = e / e.sum()
+    p = e / e.sum() * active
     f = top + tau * np.log(e.sum())
     W = Mt @ V  # columns w = M̃v
     Uu = Mt.conj().T @ (gt[:, None] * V)  # M̃ᴴ G̃ v
@@ -456,18 +464,36 @@ def _objective(x: np.ndarray, M: np.ndarray, tau: float, reg: float):
 
 
 def _scalings(M: np.ndarray, x0: np.ndarray | None = None, iters: int = 200):
-    """Minimise λ_max(Φ) over the scalings (smoothed, BFGS, from ``x0`` or D = I,
+    """Minimise λ_max(Φ) over the scalings (smoothed, L-BFGS-B, from ``x0`` or D = I,
     G = 0).  Returns (d, g, λ_max(Φ), x): μ(M) <= sqrt(λ_max) for real diagonal δ."""
+
+    try:
+        return _scalings_unguarded(M, x0, iters)
+    except (np.linalg.LinAlgError, ValueError, OverflowError):  # numerics: nothing found
+        k = M.shape[0]
+        return np.ones(k), np.zeros(k), np.inf, np.zeros(2 * k)
+
+
+def _scalings_unguarded(M: np.ndarray, x0, iters: int):
     from scipy.optimize import minimize
 
     k = M.shape[0]
     x = np.zeros(2 * k) if x0 is None else np.array(x0, dtype=float)
+    if not np.all(np.isfinite(x)):
+        x = np.zeros(2 * k)
     with np.errstate(all="ignore"):
-        top = float(_phi(M, x)[0].max())
+        x[:k] -= x[:k].mean()  # D up to a constant: centre log d
+        top = float(_phi(M, np.zeros(2 * k))[0].max())  # ‖M‖²: the bound with D = I, G = 0
+        # bounded scalings: λ_max may decrease without bound along G (real μ = 0 there),
+        # and huge scalings help no proof
+        gb = 1e3 / max(math.sqrt(max(top, 0.0)), 1e-6)
+        bounds = [(-30.0, 30.0)] * k + [(-gb, gb)] * k
+        x = np.clip(x, [b[0] for b in bounds], [b[1] for b in bounds])
         for tau in (0.05, 0.01, 0.002) if x0 is None else (0.002,):
             t = tau * max(top, 1e-12)
             res = minimize(_objective, x, args=(M, t, 1e-6 * max(top, 1e-12)), jac=True,
-                           method="BFGS", options={"maxiter": iters, "gtol": 1e-9 * max(top, 1)})
+                           method="L-BFGS-B", bounds=bounds,
+                           options={"maxiter": iters, "gtol": 1e-9 * max(top, 1)})
             if np.all(np.isfinite(res.x)):
                 x = res.x
         val = float(_phi(M, x)[0].max())
