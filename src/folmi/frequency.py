@@ -233,6 +233,12 @@ class _ControllerResponse:
                 raise ValueError(f"controller system has {controller.noutputs} outputs and "
                                  f"{controller.ninputs} inputs; the plant needs {l} and {m}")
             self.dt = controller.dt if control.isdtime(controller, strict=True) else 0
+            self.ss = None
+            if isinstance(controller, control.StateSpace) and not self.dt:
+                from .realization import StateSpaceResponse  # bounded, by residues
+
+                c = controller
+                self.ss = StateSpaceResponse(c.A, c.B, c.C, c.D)
         else:
             raise ValueError("controller must be a folmi Controller or a python-control LTI")
 
@@ -242,6 +248,8 @@ class _ControllerResponse:
         w = omega.reshape(-1)
         if isinstance(self.controller, Controller):
             Kw = self.res(_s_alpha(w, self.alpha_c))[0] + self.controller.D_C  # (P, l, m)
+        elif self.ss is not None:
+            Kw = self.ss(1j * w)
         else:
             x = np.exp(1j * w * self.dt) if self.dt else 1j * w
             Kw = np.moveaxis(self.controller(x, squeeze=False, warn_infinite=False), -1, 0)

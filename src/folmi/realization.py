@@ -49,7 +49,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .defaults import MAX_MEMORY_STEPS
+from .defaults import BAND_MAX, BAND_MIN, MAX_MEMORY_STEPS
 from .models import Controller
 
 __all__ = [
@@ -107,10 +107,14 @@ class PowerApproximation:
         """R(s) at complex points s (any shape)."""
         s = np.asarray(s, dtype=complex)
         out = np.full(s.shape, self.gain, dtype=complex)
-        for z in self.zeros:
-            out = out * (s - z)
-        for p in self.poles:
-            out = out / (s - p)
+        k = min(self.zeros.size, self.poles.size)
+        with np.errstate(all="ignore"):
+            for z, p in zip(self.zeros[:k], self.poles[:k], strict=True):
+                out = out * ((s - z) / (s - p))  # in pairs: no overflow for many factors
+            for z in self.zeros[k:]:
+                out = out * (s - z)
+            for p in self.poles[k:]:
+                out = out / (s - p)
         return out / s**self.integrators if self.integrators else out
 
     def to_ss(self) -> control.StateSpace:
@@ -260,6 +264,78 @@ def integrator_approximation(
     return PowerApproximation(R.zeros, R.poles, R.gain, -a, R.band, R.method, q)
 
 
+# ------------------------------------------------- frequency response of a state space
+
+EIG_COND_MAX = 1e6  # eigenvector condition up to which the response uses residues
+SOLVE_SECONDS = 5e-9  # seconds per n^3 of one complex solve (a loaded 2-core machine)
+MAX_RESPONSE_SECONDS = 60.0  # an evaluation estimated longer than this is refused
+CHUNK_BYTES = 64 * 2**20  # memory of one chunk of (points, n, n) matrices
+
+
+class StateSpaceResponse:
+    """s -> C (s I − A)⁻¹ B + D, shape (P, p, q), in bounded time.
+
+    By the residues of the eigendecomposition of A (O(n³) once, here; then O(n p q) per
+    point) when its eigenvectors are well conditioned; otherwise by linear solves in
+    chunks, after an estimate of their cost: ValueError if they would take more than
+    MAX_RESPONSE_SECONDS (python-control's evaluation is one solve per point, unbounded).
+    """
+
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike):
+        A, B, C, D = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C, D))
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self.n = n = A.shape[0] if A.size else 0
+        self.residues = None
+        if n == 0:
+            return
+        with np.errstate(all="ignore"):
+            lam, V = np.linalg.eig(A)
+            cond = np.linalg.cond(V) if np.all(np.isfinite(V)) else np.inf
+        if np.isfinite(cond) and cond <= EIG_COND_MAX:
+            self.residues = lam, C @ V, np.linalg.solve(V, B.astype(complex))
+
+    def __call__(self, s: ArrayLike) -> np.ndarray:
+        A, B, C, D, n = self.A, self.B, self.C, self.D, self.n
+        s = np.asarray(s, dtype=complex).reshape(-1)
+        P, p, q = s.size, C.shape[0], B.shape[1]
+        if n == 0:
+            return np.broadcast_to(D, (P, *D.shape)).astype(complex)
+        out = np.empty((P, p, q), dtype=complex)
+        if self.residues is not None:
+            lam, CV, ViB = self.residues
+            step = max(1, CHUNK_BYTES // (16 * n * max(p, q, 1)))
+            with np.errstate(all="ignore"):
+                for i in range(0, P, step):
+                    d = 1.0 / (s[i:i + step, None] - lam[None, :])  # (k, n)
+                    out[i:i + step] = np.einsum("pn,kn,nq->kpq", CV, d, ViB)
+            return out + D
+        seconds = P * SOLVE_SECONDS * float(n) ** 3
+        if seconds > MAX_RESPONSE_SECONDS:
+            raise ValueError(f"the realisation's frequency response needs {P:,} solves of "
+                             f"size {n} (ill-conditioned eigenvectors): about "
+                             f"{seconds:,.0f} s (estimate; limit {MAX_RESPONSE_SECONDS:g} s):"
+                             " lower the order N, narrow the band or use another method")
+        step = max(1, CHUNK_BYTES // (16 * n * n))
+        eye = np.eye(n)
+        for i in range(0, P, step):
+            M = s[i:i + step, None, None] * eye - A
+            with np.errstate(all="ignore"):
+                X = np.linalg.solve(M, np.broadcast_to(B, (M.shape[0], *B.shape)))
+            out[i:i + step] = C @ X
+        return out + D
+
+
+def statespace_response(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike,
+                        s: ArrayLike) -> np.ndarray:
+    """C (s I − A)⁻¹ B + D at the complex points s, shape (P, p, q), in bounded time
+    (:class:`StateSpaceResponse`)."""
+    return StateSpaceResponse(A, B, C, D)(s)
+
+
+def _system_response(sys: control.StateSpace) -> StateSpaceResponse:
+    return StateSpaceResponse(sys.A, sys.B, sys.C, sys.D)
+
+
 # ----------------------------------------------------------------------- realisations
 
 
@@ -341,8 +417,7 @@ class Realization:
         if self.discrete:
             return _gl_response(self.controller, self.alpha, self.dt,
                                 self.coefficients["weights"], w)
-        x = 1j * w
-        return np.moveaxis(self.system(x, squeeze=False, warn_infinite=False), -1, 0)
+        return _system_response(self.system)(1j * w)
 
     def frequency_error(self, omega: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Gain error (dB) and phase error (degrees) of K_r against K, each (W, l, m)."""
@@ -488,9 +563,10 @@ def realize(
                             "integrators": F.integrators, "A": af, "B": bf, "C": cf,
                             "D": df}}
 
+    response = _system_response(sys)
+
     def kk(w):
-        return np.moveaxis(sys(1j * w, squeeze=False, warn_infinite=False), -1, 0), \
-            exact_response(controller, a, w)
+        return response(1j * w), exact_response(controller, a, w)
 
     def ff(w):
         s = 1j * w
@@ -711,16 +787,23 @@ def realization_from_dict(data: dict, src: str = "<realization>") -> Realization
         band = _check_band(band, 0.0)
     except ValueError as exc:
         raise InputError(src, "band", str(exc)) from None
+    if not (BAND_MIN <= band[0] and band[1] <= BAND_MAX):
+        raise InputError(src, "band", f"frequencies must lie in [{BAND_MIN:g}, "
+                         f"{BAND_MAX:g}] rad per time unit, got ({band[0]:g}, {band[1]:g})")
     a = float(alpha)
 
+    response = _system_response(sys)
+
     def kk(w):
-        return np.moveaxis(sys(1j * w, squeeze=False, warn_infinite=False), -1, 0), \
-            exact_response(ctrl, a, w)
+        return response(1j * w), exact_response(ctrl, a, w)
 
     inner = _inner(band)
+    try:
+        errors = _error(kk, band), None if inner is None else _error(kk, inner)
+    except ValueError as exc:  # too costly to evaluate (statespace_response)
+        raise InputError(src, "system", str(exc)) from None
     return Realization(sys, method, a, ctrl, band, data.get("order"), None, None, (Cz, Dz),
-                       _error(kk, band), None if inner is None else _error(kk, inner), None,
-                       data.get("coefficients") or {})
+                       *errors, None, data.get("coefficients") or {})
 
 
 def default_band(plant, controller: Controller) -> tuple[float, float]:

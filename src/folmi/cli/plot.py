@@ -379,7 +379,15 @@ def run_sweep_map(args) -> int:
     x, y, facets = choose_axes(df, args.x, args.y)
     drawn, xs, ys, panels = map_cells(df, x, y, facets)
     check_map_size(args.results, x, y, xs, ys, panels)
-    fig = plot_sweep(drawn.reset_index(drop=True), x, y, title=args.title)
+    try:
+        fig = plot_sweep(drawn.reset_index(drop=True), x, y, title=args.title)
+    except ValueError as exc:  # no panel at all (order on an axis and nothing else varies)
+        if facets or "group keys" not in str(exc):
+            raise
+        axis = "--x" if x == "order" else "--y"
+        raise InputError(axis, "", f"{x if axis == '--x' else y}: the map needs one more "
+                         "input that varies besides x and y (its panels); leave out --x "
+                         "and --y, or choose other axes") from None
     try:
         save_figure(fig, path, dpi=args.dpi)  # the one atomic writer
     except ValueError as exc:  # a figure too large for its pixels

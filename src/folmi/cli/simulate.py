@@ -268,6 +268,31 @@ def _summary(plant, ctrl, res, member, A, B, args, dx0) -> dict:
     }
 
 
+# the mixed-order loop of a continuous realisation (folmi.simulation, matrix Toeplitz
+# systems of the N = n + realisation states): about MIXED_SECONDS n^3 seconds and
+# MIXED_BYTES n^2 bytes per step (FFT Newton inverse; measured on a 2-core machine),
+# MIXED_SECONDS n^2 steps per step for trapezoid-direct
+MIXED_SECONDS, MIXED_BYTES = 1.2e-8, 100.0
+
+
+def check_mixed_cost(states: int, steps: int, method: str, src: str) -> None:
+    """InputError (before simulating) if the realised loop's simulation needs more memory
+    or time than folmi.defaults allows."""
+    from .common import _duration, _memory_budget, _size
+
+    if method == "trapezoid-direct":
+        memory, seconds = 8.0 * states * steps * 4, MIXED_SECONDS * states**2 * steps**2
+    else:
+        memory, seconds = MIXED_BYTES * states**2 * steps, MIXED_SECONDS * states**3 * steps
+    budget = _memory_budget()
+    if memory > budget or seconds > defaults.TIME_BUDGET:
+        need = (f"about {_size(memory)} of memory (limit {_size(budget)})" if memory > budget
+                else f"about {_duration(seconds)} (limit {_duration(defaults.TIME_BUDGET)})")
+        raise InputError(src, "", f"the realised loop has {states} states: simulating "
+                         f"{steps:,} steps needs {need} (estimate): fewer --steps, or a "
+                         "realisation with fewer states (lower realize --order)")
+
+
 def run_realized(args: argparse.Namespace) -> int:
     """The loop with an integer-order or discrete realisation, against the ideal loop."""
     from ..realization import load_realization
@@ -314,8 +339,10 @@ def run_realized(args: argparse.Namespace) -> int:
             raise InputError("--t-final", "", f"T/dt = {steps:,} samples of the sampled-data "
                              f"loop is above the limit of {defaults.MAX_STEPS:,} steps")
     steps = DEFAULT_STEPS if steps is None else steps
-    A, B, member = resolve_member(plant, ctrl, args.member, args.samples, args.seed)
     method = "trapezoid" if args.method == "auto" else args.method
+    if not real.discrete:
+        check_mixed_cost(n + real.states, steps, method, src)
+    A, B, member = resolve_member(plant, ctrl, args.member, args.samples, args.seed)
     try:
         grid = dict(t_final=args.t_final, steps=steps, x0=x0)
         res = simulate_closed_loop(plant, real, (A, B), method=method, **grid)
