@@ -19,7 +19,7 @@ benchmarks/data/bench-controller-4x4.toml (8,192 vertices, alpha = 1.3, Lemma 3)
 Then ``folmi verify`` as a whole process on 2^20 vertices
 (``benchmarks/data/bench-plant-2e20.toml``, by default and with ``--vertex-limit 2^24``;
 ``bench-plant-2e20-zero.toml``, certified by zero exclusion) and on case (b): wall time, CPU
-time and peak resident memory of each process (``os.wait4``).
+time and peak resident memory of each process (``/usr/bin/time``).
 
 Run from the repository root:  python benchmarks/verify_vertices.py [--out FILE]
 (``--rigor-only``, ``--large-only``: one part)
@@ -28,7 +28,6 @@ Run from the repository root:  python benchmarks/verify_vertices.py [--out FILE]
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import time
@@ -143,20 +142,23 @@ def rigor_cost(pf: str, cf: str) -> tuple[float, float, float, float, bool]:
 
 
 def timed_process(cmd: list[str]) -> tuple[subprocess.CompletedProcess, float, float, float]:
-    """(the finished process, wall s, CPU s, peak RSS MB) of one command: its own resource
-    use, from os.wait4 (not the maximum over all children so far)."""
+    """(the finished process, wall s, CPU s, peak RSS MB) of one command, measured by
+    ``/usr/bin/time`` around it: the child of a small process, so its peak RSS is its own
+    (a child forked from this process, which holds the baseline's gigabytes, would report
+    the parent's resident pages as its own until it execs)."""
+    import shutil
     import tempfile
 
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+    gnu_time = shutil.which("time", path="/usr/bin:/bin")
+    with tempfile.NamedTemporaryFile("r", suffix=".time") as rec:
+        full = [gnu_time, "-f", "%e %U %S %M", "-o", rec.name, *cmd] if gnu_time else cmd
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=err, text=True)
-        _, status, usage = os.wait4(proc.pid, 0)
+        proc = subprocess.run(full, cwd=ROOT, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        err.seek(0)
-        done = subprocess.CompletedProcess(cmd, proc.returncode, out.read(), err.read())
-    return done, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+        if not gnu_time:  # no /usr/bin/time: CPU and memory unknown
+            return proc, wall, float("nan"), float("nan")
+        e, u, sy, m = rec.read().split()[-4:]
+    return proc, float(e), float(u) + float(sy), float(m) / 1024
 
 
 def _line(proc: subprocess.CompletedProcess, key: str) -> str:

@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import json  # noqa: E402
+import os  # noqa: E402
 import re  # noqa: E402
 import shutil  # noqa: E402
 import struct  # noqa: E402
@@ -46,10 +47,10 @@ from folmi.report import (  # noqa: E402
 )
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
-# reduced settings; the vertex limit below 2^11 switches to the norm-bound certificate (one
-# LMI instead of the vertex cutting planes), which keeps the run at a few seconds
-FAST = ["--samples", "100", "--figure-samples", "10", "--steps", "100", "--dpi", "40",
-        "--vertex-limit", "1000"]
+# reduced settings, the default vertex limit: every vertex of both boxes is checked and the
+# vertex certificate (passed to Clarabel directly) is the cheap one; a limit below 2^11
+# would send Example 1 to the norm-bound and mu certificates, several times slower
+FAST = ["--samples", "100", "--figure-samples", "10", "--steps", "100", "--dpi", "40"]
 HOSTILE = 'Evil [x](javascript:alert(1)) "><img src=x onerror=alert(2)> &amp; *me*'
 STAND_IN = "stand-in"
 
@@ -496,3 +497,42 @@ def test_report_module_imports_no_matplotlib():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_figures_drawn_in_a_second_process_are_the_same(tmp_path):
+    """Issue 27: ``reproduce(jobs=2)`` (the command line's default on two cores) draws the
+    figures in a second interpreter while it designs.  The files it writes are byte for
+    byte those drawn in this process, with the same captions and progress lines; an error
+    there is raised here."""
+    from folmi.cli.reproduce import default_jobs
+    from folmi.report import EXAMPLES, Entry, _figure_job, _FigureWorker
+
+    assert default_jobs() == (2 if len(os.sched_getaffinity(0)) >= 2 else 1)
+    ex = EXAMPLES[0]
+    plant = load_plant(EXAMPLES_DIR / ex.plant_file)
+    entries = [Entry(f"ex1/table/nc{nc}", "table", nc,
+                     load_controller(EXAMPLES_DIR / ex.controller_file(nc), plant),
+                     {"verdict": "certified"}) for nc in ORDERS]
+    outs = [tmp_path / "here", tmp_path / "there"]
+    for out in outs:
+        (out / "figures").mkdir(parents=True)
+
+    def args(out):
+        return ex, plant, {"table": entries}, out, 5, 50, 30.0, 50, 0, 2**16, None
+
+    here, said_here = _figure_job(args(outs[0]))
+    said: list[str] = []
+    worker = _FigureWorker()
+    try:
+        there, said_there = worker.submit(args(outs[1]), said.extend).result(timeout=300)
+        bad = worker.submit((ex, None, {"table": entries}, outs[1], 5, 50, 30.0, 50, 0,
+                             2**16, None), said.extend)
+        with pytest.raises(AttributeError):
+            bad.result(timeout=300)
+    finally:
+        worker.close()
+    assert [f.path for f in here] == [f.path for f in there] and len(here) == 3
+    assert [f.caption for f in here] == [f.caption for f in there]
+    assert said_here == said_there == said and len(said) == 3
+    for f in here:
+        assert (outs[0] / f.path).read_bytes() == (outs[1] / f.path).read_bytes()

@@ -538,9 +538,9 @@ def reproduce(
     :func:`folmi.design`; ``figure_samples`` random members (besides all vertices) appear in
     the eigenvalue figures; ``steps`` time steps in the responses.  ``best`` is the method
     of the "best found" section (None skips it).  ``examples`` selects examples by number
-    (default: both).  ``jobs=2`` draws the figures in a second process (started with
-    ``spawn``) while the next verifications and designs run; the files are the same as with
-    ``jobs=1``, where everything runs in this process.
+    (default: both).  ``jobs=2`` draws the figures in a second process (a new Python
+    interpreter running :func:`figure_server`) while the next verifications and designs
+    run; the files are the same as with ``jobs=1``, where everything runs in this process.
     """
     from . import plotting  # matplotlib: fails early
     from .synthesis import shared_work
@@ -562,12 +562,6 @@ def reproduce(
     return res
 
 
-def _ignore_interrupts() -> None:  # the figure process: Ctrl-C is the parent's to handle
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _figure_job(args: tuple) -> tuple[list[Figure], list[str]]:
     """:func:`_figures` for one controller source, in the figure process: the figures and
     the progress messages it would have printed."""
@@ -579,41 +573,119 @@ def _figure_job(args: tuple) -> tuple[list[Figure], list[str]]:
     return figures, messages
 
 
+def figure_server() -> None:
+    """The figure process of ``reproduce(jobs=2)``: reads pickled jobs from stdin, answers
+    each with a pickled ``(True, result)`` or ``(False, exception)`` on stdout, until EOF.
+
+    Ctrl-C is the parent's to handle (ignored here); SIGTERM raises SystemExit, so a figure
+    being written removes its temporary file."""
+    import os
+    import pickle
+    import signal
+    import sys
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, stop)
+    answers = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)  # anything printed goes to stderr, not into the answers
+    sys.stdout = sys.stderr
+    jobs = sys.stdin.buffer
+    while True:
+        try:
+            args = pickle.load(jobs)
+        except EOFError:
+            return
+        try:
+            answer = (True, _figure_job(args))
+        except Exception as exc:  # the parent raises it
+            answer = (False, exc)
+        pickle.dump(answer, answers)
+        answers.flush()
+
+
 _THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class _FigureWorker:
-    """One process that draws figures while the caller goes on (:func:`reproduce`, jobs=2).
+    """One process that draws figures while the caller goes on (:func:`reproduce`, jobs=2):
+    ``python -c "...figure_server()"`` with pickled jobs on its stdin and answers on its
+    stdout, read by a thread that completes each job's Future in order.  A new interpreter,
+    not multiprocessing: nothing of the caller's ``__main__`` is run again.
 
     Its BLAS runs on one thread: two processes with a BLAS thread pool each oversubscribe
     two cores (measured: 62 s of CPU instead of 47 s for the whole run)."""
 
     def __init__(self) -> None:
-        import multiprocessing
+        import collections
         import os
+        import subprocess
+        import sys
+        import threading
 
-        saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
-        os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))  # read by the new process
-        try:
-            self.pool = multiprocessing.get_context("spawn").Pool(
-                1, initializer=_ignore_interrupts)
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+        env = {**os.environ, **dict.fromkeys(_THREAD_VARIABLES, "1")}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", "from folmi.report import figure_server; figure_server()"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        self.queue: collections.deque = collections.deque()  # (Future, done callback)
+        self.lock = threading.Lock()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        import pickle
+
+        while True:
+            try:
+                ok, value = pickle.load(self.proc.stdout)
+            except Exception:  # EOF or a broken answer: the process is gone
+                break
+            with self.lock:
+                fut, done = self.queue.popleft()
+            if ok:
+                try:
+                    done(value[1])  # progress lines: never a reason to lose the figures
+                except Exception:  # pragma: no cover
+                    pass
+                fut.set_result(value)
+            else:
+                fut.set_exception(value)
+        with self.lock:
+            while self.queue:
+                fut, _ = self.queue.popleft()
+                fut.set_exception(RuntimeError("the figure process ended unexpectedly "
+                                               f"(exit {self.proc.poll()})"))
 
     def submit(self, args: tuple, done: Callable[[list[str]], None]):
-        return self.pool.apply_async(_figure_job, (args,), callback=lambda r: done(r[1]))
+        """A Future of ``(figures, messages)``; ``done(messages)`` runs when it is ready."""
+        import pickle
+        from concurrent.futures import Future
+
+        fut: Future = Future()
+        with self.lock:
+            self.queue.append((fut, done))
+        try:
+            pickle.dump(args, self.proc.stdin)
+            self.proc.stdin.flush()
+        except OSError as exc:  # the process is gone: the reader fails the Future
+            if not fut.done():
+                fut.set_exception(RuntimeError(f"the figure process ended unexpectedly ({exc})"))
+        return fut
 
     def close(self) -> None:
-        self.pool.close()
-        self.pool.join()
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        self.proc.wait()
+        self.reader.join()
 
     def terminate(self) -> None:
-        self.pool.terminate()
-        self.pool.join()
+        self.proc.terminate()
+        self.proc.wait()
+        self.reader.join(timeout=5)
 
 
 def _reproduce(outdir, examples_dir, samples, seed, solver, vertex_limit, figure_samples,
@@ -723,7 +795,7 @@ def _reproduce(outdir, examples_dir, samples, seed, solver, vertex_limit, figure
         pending.append((pd, e_open, entries, parts))
     for pd, e_open, entries, parts in pending:  # the figures, in the order drawn
         figures = [f for part in parts for f in (part if isinstance(part, list)
-                                                  else part.get()[0])]
+                                                  else part.result()[0])]
         files += [f.path for f in figures]
         examples_json.append({
             "number": pd.ex.number,
