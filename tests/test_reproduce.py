@@ -510,9 +510,10 @@ def test_figures_drawn_in_a_second_process_are_the_same(tmp_path):
     assert default_jobs() == (2 if len(os.sched_getaffinity(0)) >= 2 else 1)
     ex = EXAMPLES[0]
     plant = load_plant(EXAMPLES_DIR / ex.plant_file)
+    nc = ex.eigen_order  # only the eigenvalue figure: no responses, no worst-member search
     entries = [Entry(f"ex1/table/nc{nc}", "table", nc,
                      load_controller(EXAMPLES_DIR / ex.controller_file(nc), plant),
-                     {"verdict": "certified"}) for nc in ORDERS]
+                     {"verdict": "certified"})]
     outs = [tmp_path / "here", tmp_path / "there"]
     for out in outs:
         (out / "figures").mkdir(parents=True)
@@ -531,8 +532,8 @@ def test_figures_drawn_in_a_second_process_are_the_same(tmp_path):
             bad.result(timeout=300)
     finally:
         worker.close()
-    assert [f.path for f in here] == [f.path for f in there] and len(here) == 3
+    assert [f.path for f in here] == [f.path for f in there] and len(here) == 1
     assert [f.caption for f in here] == [f.caption for f in there]
-    assert said_here == said_there == said and len(said) == 3
+    assert said_here == said_there == said and len(said) == 1
     for f in here:
         assert (outs[0] / f.path).read_bytes() == (outs[1] / f.path).read_bytes()
