@@ -11,6 +11,7 @@ computing them again.  Outside the context nothing is remembered.
 
 from __future__ import annotations
 
+import contextvars
 import copy
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -23,18 +24,21 @@ from ..models import Controller, IntervalPlant
 
 __all__ = ["shared_work", "design_once", "verify_once"]
 
-_STORE: list[dict] = []  # the innermost open shared_work() context, if any
+# the store of the innermost open shared_work() block of this thread (or task), if any
+_STORE: contextvars.ContextVar[dict | None] = contextvars.ContextVar("folmi_shared_work",
+                                                                     default=None)
 
 
 @contextmanager
 def shared_work() -> Iterator[None]:
-    """Within the block, :func:`design_once` and :func:`verify_once` compute each distinct
-    request once.  Plants are told apart by identity (the store keeps them alive)."""
-    _STORE.append({"designs": {}, "verifications": {}, "plants": []})
+    """Within the block (in this thread), :func:`design_once` and :func:`verify_once`
+    compute each distinct request once.  Plants are told apart by identity (the store
+    keeps them alive while the block lasts)."""
+    token = _STORE.set({"designs": {}, "verifications": {}, "plants": []})
     try:
         yield
     finally:
-        _STORE.pop()
+        _STORE.reset(token)
 
 
 def _controller_key(c: Controller) -> tuple:
@@ -67,9 +71,9 @@ def _copy(result):
 def design_once(name: str, func: Callable, plant: IntervalPlant, order: int, opts):
     """``func(plant, order, opts)`` for method ``name``, once per distinct request inside
     :func:`shared_work` (a copy each time); simply the call outside it."""
-    if not _STORE:
+    store = _STORE.get()
+    if store is None:
         return func(plant, order, opts)
-    store = _STORE[-1]
     key = (name, id(plant), int(order), _options_key(opts))
     if key not in store["designs"]:
         store["plants"].append(plant)
@@ -83,9 +87,9 @@ def verify_once(plant: IntervalPlant, controller: Controller, **kwargs):
     do not change it)."""
     from ..stability import verify
 
-    if not _STORE:
+    store = _STORE.get()
+    if store is None:
         return verify(plant, controller, **kwargs)
-    store = _STORE[-1]
     key = (id(plant), _controller_key(controller), tuple(sorted((k, repr(v))
                                                                 for k, v in kwargs.items())))
     if key not in store["verifications"]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import threading
 from collections import OrderedDict
 from collections.abc import Sequence
 
@@ -72,6 +73,7 @@ def plant_scale(plant: IntervalPlant) -> float:
 
 _SEARCHES: OrderedDict[bytes, tuple[np.ndarray, float]] = OrderedDict()
 _SEARCHES_KEPT = 32  # searches remembered per process (a few KB each)
+_SEARCHES_LOCK = threading.Lock()
 
 
 def _search_key(plant: IntervalPlant, order: int, bound: float, starts, restarts: int,
@@ -113,15 +115,18 @@ def seed_search(
     lower-order searches are the same) share them.
     """
     key = _search_key(plant, order, bound, starts, restarts, seed, vertex_limit, maxfev)
-    if key in _SEARCHES:
-        _SEARCHES.move_to_end(key)
-        K, f = _SEARCHES[key]
-        return Controller.from_matrix(K.copy(), plant.l, plant.m), f
+    with _SEARCHES_LOCK:  # designs may run on several threads (a threaded Dask worker)
+        hit = _SEARCHES.get(key)
+        if hit is not None:
+            _SEARCHES.move_to_end(key)
+    if hit is not None:
+        return Controller.from_matrix(hit[0].copy(), plant.l, plant.m), hit[1]
     ctrl, f = _seed_search(plant, order, bound, starts, restarts, seed, vertex_limit, members,
                            maxfev)
-    _SEARCHES[key] = (ctrl.matrix().copy(), f)
-    while len(_SEARCHES) > _SEARCHES_KEPT:
-        _SEARCHES.popitem(last=False)
+    with _SEARCHES_LOCK:
+        _SEARCHES[key] = (ctrl.matrix().copy(), f)
+        while len(_SEARCHES) > _SEARCHES_KEPT:
+            _SEARCHES.popitem(last=False)
     return ctrl, f
 
 
