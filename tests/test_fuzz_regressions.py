@@ -223,3 +223,16 @@ def test_plot_sweep_with_order_on_an_axis_and_no_panels(tmp_path, capsys):
         refused(["plot", "sweep", out, "-o", tmp_path / "m.png", axis, "order"], capsys,
                 f"{axis}: order", "one more input that varies")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["s.csv"]
+
+
+def test_plot_response_never_overwrites_a_controller(tmp_path, files, capsys):
+    """plot response -o link.png, link.png a symbolic link to the controller file, replaced
+    the controller with the figure (exit 0; fuzz case 98 of the --exec run): the outputs
+    were checked against the plant and a 'controller', but response takes 'controllers'."""
+    p, k = files
+    link = tmp_path / "link.png"
+    link.symlink_to(k.name)
+    before = k.read_bytes()
+    refused(["plot", "response", p, k, "-o", link, "--steps", "20"], capsys, "--output",
+            "link.png", "is an input file")
+    assert k.read_bytes() == before and link.is_symlink()

@@ -142,8 +142,9 @@ def _check_common(args) -> None:
     if suffix not in FIGURE_FORMATS:
         raise InputError("--output", "", f"unknown figure type {suffix or '(none)'!r} "
                          "(use .png, .svg or .pdf)")
-    check_outputs([(args.output, "--output")],
-                  inputs=[getattr(args, "plant", None), getattr(args, "controller", None)])
+    check_outputs([(args.output, "--output")],  # plot response takes several controllers
+                  inputs=[getattr(args, "plant", None), getattr(args, "controller", None),
+                          *(getattr(args, "controllers", None) or [])])
     if not math.isfinite(args.dpi) or args.dpi <= 0:
         raise InputError("--dpi", "", f"must be > 0, got {args.dpi}")
     if args.samples < 0:
