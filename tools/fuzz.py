@@ -550,16 +550,36 @@ class Case:
     flags: list[str] = field(default_factory=list)
 
 
+SYSTEMATIC = 100_000  # case numbers from here: every output against every input
+
+
+def _roles(t: Template) -> list[str]:
+    roles = [a[1:] for a in t.argv if a.startswith("@") and a[1:] in ROLE_FILES]
+    return roles + [t.in_out] if t.in_out else roles
+
+
+def systematic_specs() -> list[tuple[str, str, str, str]]:
+    """(command, output option, class, input file): each output of each command set to
+    each of its input files, as it is and through a symbolic link (nothing left to luck)."""
+    out = []
+    for command, t in T.items():
+        for option in t.outputs:
+            for role in _roles(t):
+                if role != "examples":
+                    for klass in ("out=input", "out=symlink-to-input"):
+                        out.append((command, option, klass, ROLE_FILES[role]))
+    return out
+
+
 def build_case(n: int, seed: int, base: Path, work: Path) -> Case:
     """Case ``n`` of the run with ``seed``: a folder of its own under ``work``."""
     rng = random.Random(f"{seed}:{n}")
     names = list(T)
-    command = rng.choices(names, [T[c].weight for c in names])[0]
+    forced = systematic_specs()[n - SYSTEMATIC] if n >= SYSTEMATIC else None
+    command = forced[0] if forced else rng.choices(names, [T[c].weight for c in names])[0]
     t = T[command]
-    roles = [a[1:] for a in t.argv if a.startswith("@") and a[1:] in ROLE_FILES]
-    if t.in_out:
-        roles.append(t.in_out)
-    group = rng.choices(list(GROUPS), list(GROUPS.values()))[0]
+    roles = _roles(t)
+    group = "output" if forced else rng.choices(list(GROUPS), list(GROUPS.values()))[0]
     if group == "output" and not t.outputs:
         group = "option" if t.options else "file"
     if group == "option" and not t.options:
@@ -586,7 +606,7 @@ def build_case(n: int, seed: int, base: Path, work: Path) -> Case:
         _set_option(case.argv, option, value)
         case.klass, case.detail = f"option-{kind}", f"{option} {value[:30]!r}"
     else:
-        _output_case(rng, case, t, roles)
+        _output_case(rng, case, t, roles, forced[1:] if forced else None)
     return case
 
 
@@ -669,9 +689,12 @@ def _input_case(rng: random.Random, case: Case, roles: list[str]) -> None:
     case.klass, case.detail = f"{role}:{klass}", f"{name}: {klass}"
 
 
-def _output_case(rng: random.Random, case: Case, t: Template, roles: list[str]) -> None:
-    option = rng.choice(t.outputs)
-    klass = rng.choice(OUTPUT_CLASSES)
+def _output_case(rng: random.Random, case: Case, t: Template, roles: list[str],
+                 forced: tuple[str, str, str] | None = None) -> None:
+    """An output option set to a hard target; ``forced`` = (option, class, input file)
+    for the systematic cases, random otherwise."""
+    option = forced[0] if forced else rng.choice(t.outputs)
+    klass = forced[1] if forced else rng.choice(OUTPUT_CLASSES)
     outputs = [o for o in t.outputs]
     if klass == "out=out" and len(outputs) < 2:
         klass = "out=input"
@@ -683,13 +706,13 @@ def _output_case(rng: random.Random, case: Case, t: Template, roles: list[str]) 
     inputs = [ROLE_FILES[r] for r in roles if r != "examples"]
     f = case.folder
     if klass == "out=input":
-        value = rng.choice(inputs)
+        value = forced[2] if forced else rng.choice(inputs)
     elif klass == "out=input-alias":
         (f / "sub").mkdir(exist_ok=True)
         value = rng.choice([f"./{rng.choice(inputs)}", f"sub/../{rng.choice(inputs)}",
                             str((f / rng.choice(inputs)).resolve())])
     elif klass == "out=symlink-to-input":
-        src = rng.choice(inputs)
+        src = forced[2] if forced else rng.choice(inputs)
         value = f"link{suffix or Path(src).suffix}"
         (f / value).symlink_to(src)
     elif klass == "out=out":
@@ -1003,9 +1026,11 @@ def _source() -> str:
 
 def report(cases: list[Case], args, seconds: float) -> str:
     outcomes = Counter(c.outcome for c in cases)
+    flags = (" --exec" if args.exec else "") + ("" if args.systematic else " --no-systematic")
+    systematic = sum(c.n >= SYSTEMATIC for c in cases)
     lines = [f"- {_source()}, {datetime.date.today().isoformat()}; `python tools/fuzz.py "
-             f"--runs {args.runs} --seed {args.seed} --timeout {args.timeout:g}"
-             f"{' --exec' if args.exec else ''}` ({args.jobs} at a time): {len(cases)} runs "
+             f"--runs {args.runs} --seed {args.seed} --timeout {args.timeout:g}{flags}` "
+             f"({args.jobs} at a time): {len(cases)} runs ({systematic} of them systematic) "
              f"in {seconds / 60:.1f} min",
              "", "| outcome | runs |", "|---|---|"]
     for name in (*SENSIBLE, *FAILURES):
@@ -1057,6 +1082,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="only cases of this command (repeatable)")
     ap.add_argument("--report", type=Path, help="write the summary (Markdown) to this file")
     ap.add_argument("--json", type=Path, help="write every case (argv, outcome) as JSON")
+    ap.add_argument("--no-systematic", dest="systematic", action="store_false",
+                    help="leave out the systematic cases (numbered from 100000: every "
+                         "output of every command set to each of its inputs, also through "
+                         "a symbolic link)")
     ap.add_argument("--keep", action="store_true", help="keep the work folder")
     ap.add_argument("--quiet", action="store_true", help="no line per run")
     args = ap.parse_args(argv)
@@ -1066,7 +1095,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _warm_up()
         make_base(work / "base")
-        numbers = args.case if args.case else range(args.runs)
+        numbers = args.case if args.case else [
+            *range(args.runs),
+            *(range(SYSTEMATIC, SYSTEMATIC + len(systematic_specs())) if args.systematic
+              else ())]
         cases = [build_case(n, args.seed, work / "base", work / "cases") for n in numbers]
         if args.command:
             cases = [c for c in cases if c.command in args.command]
