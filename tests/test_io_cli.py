@@ -347,7 +347,7 @@ def check_verify_json(doc: dict, controller: bool = True) -> None:
     (EX1, "paper-table-1-nc1.toml", 0, "certified", []),
     (EX1, "paper-table-1-nc0.toml", 0, "certified", []),
     (EX2, "paper-table-2-nc0.toml", 1, "violated", []),
-    (EX1, "paper-table-1-nc0.toml", 3, "inconclusive", ["--vertex-limit", "1"]),
+    (EX1, "paper-table-1-nc0.toml", 3, "inconclusive", ["--vertex-limit", "1", "--budget", "0"]),
 ])
 def test_verify_json_and_exit_codes(tmp_path, capsys, plant, ctrl, code, verdict, extra):
     out_json = tmp_path / "out.json"

@@ -48,7 +48,8 @@ def outputs(tmp_path_factory) -> dict[str, tuple[int, dict]]:
         "verify-certified": ["verify", EX1, table(1, 1), *FAST,
                              "--certificate-out", str(d / "cert-vertex.json")],
         "verify-violated": ["verify", EX2, table(2, 1), *FAST],
-        "verify-inconclusive": ["verify", EX1, table(1, 0), *FAST, "--vertex-limit", "1"],
+        "verify-inconclusive": ["verify", EX1, table(1, 0), *FAST, "--vertex-limit", "1",
+                                "--budget", "0"],  # no mu fallback: norm bound only
         "verify-norm-bound": ["verify", str(d / "small.toml"), table(1, 0), *FAST,
                               "--vertex-limit", "1", "--certificate-out",
                               str(d / "cert-norm-bound.json")],

@@ -248,7 +248,7 @@ def test_vertex_certificate_holds_inside_the_box(alpha, s):
 def test_norm_bound_path_on_example1_nc0():
     plant = example(1)
     ctrl = table(1, 0, plant)
-    v = verify(plant, ctrl, samples=2000, vertex_limit=1)
+    v = verify(plant, ctrl, samples=2000, vertex_limit=1, budget=0)  # no mu fallback
     # measured: the norm-bound LMI (diagonal multipliers) is infeasible here, t* ≈ −0.040,
     # while the vertex LMI certifies the same loop; no member is unstable either
     assert v.vertices_checked == 0 and v.worst_vertex_margin is None
