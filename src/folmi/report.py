@@ -625,7 +625,8 @@ class _FigureWorker:
         import sys
         import threading
 
-        env = {**os.environ, **dict.fromkeys(_THREAD_VARIABLES, "1")}
+        env = {**os.environ, **dict.fromkeys(_THREAD_VARIABLES, "1"),
+               "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}  # this folmi there
         self.proc = subprocess.Popen(
             [sys.executable, "-c", "from folmi.report import figure_server; figure_server()"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
