@@ -236,3 +236,20 @@ def test_plot_response_never_overwrites_a_controller(tmp_path, files, capsys):
     refused(["plot", "response", p, k, "-o", link, "--steps", "20"], capsys, "--output",
             "link.png", "is an input file")
     assert k.read_bytes() == before and link.is_symlink()
+
+
+def test_python_member_names_take_ascii_digits_only():
+    """resolve_member(plant, None, "vertex:٣") returned vertex 3 (int() takes Arabic-Indic
+    digits); the command line refused it, the Python API did not."""
+    from conftest import paper_plant
+
+    from folmi.simulation import resolve_member
+
+    plant = paper_plant(1)
+    import numpy as np
+
+    for bad in ("vertex:٣", "sample:٣", "vertex:3٣"):
+        with pytest.raises(ValueError, match="ASCII"):
+            resolve_member(plant, None, bad)
+    A, B, label = resolve_member(plant, None, "vertex:3")
+    assert label == "vertex 3" and np.array_equal(A, plant.vertex(3)[0])

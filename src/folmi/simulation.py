@@ -959,6 +959,8 @@ def resolve_member(
         return (_matrix(A, "member A", rows=n, cols=n), _matrix(B, "member B", rows=n, cols=l),
                 "given")
     kind, _, arg = member.partition(":")
+    if not arg.isascii():  # int() would take Arabic-Indic digits such as '٣'
+        raise ValueError(f"member index must be written in ASCII digits: {member!r}")
     if kind == "nominal" and not arg:
         A, B = plant.nominal()
         return A, B, "nominal"
