@@ -3,7 +3,9 @@
 For each plant and order: the certified robust margin (folmi.robust_margin, lower bound)
 of the default design (`objective="first"`) and of `objective="margin"`, and the largest
 decay rate σ reached by `objective="decay"` against the default design's certified σ
-(bisection with verify(decay=σ)). Also: does every method's spec verdict agree with an
+(bisection with verify(decay=σ)). By default nothing here stops at a time limit (the
+searches end by their tolerances and counts), so the values are the same on a loaded
+machine. Also: does every method's spec verdict agree with an
 independent check of the returned controller.  ``--suite N`` adds the first N plant/order
 pairs of ``benchmarks/design_suite.py`` (its seeded random plants, n_c in {0, 1}) whose
 default design is certified, and prints the median ratio over all certified pairs.
@@ -33,7 +35,7 @@ METHODS = ("paper", "exact", "scaled", "vertex", "iterative", "auto")
 def certified_decay(plant, ctrl, hi: float = 8.0) -> float:
     """The largest σ (bisection, 2 %) for which verify(decay=σ) certifies the loop."""
     def ok(s):
-        return folmi.verify(plant, ctrl, samples=500, decay=s, budget=5).verdict == "certified"
+        return folmi.verify(plant, ctrl, samples=500, decay=s, budget=60).verdict == "certified"
 
     if not ok(0.0):
         return 0.0
@@ -66,10 +68,14 @@ def suite_pairs(count: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--budget", type=float, default=20.0, help="seconds per robust margin")
+    ap.add_argument("--budget", type=float, default=120.0,
+                    help="seconds per robust margin, a safety net (default 120: the 1 %% "
+                         "tolerance ends the search first)")
     ap.add_argument("--suite", type=int, default=0, help="design-suite pairs to add")
-    ap.add_argument("--objective-budget", type=float, default=120.0,
-                    help="seconds per objective search")
+    ap.add_argument("--objective-budget", type=float, default=1e6,
+                    help="seconds per objective search (default 1e6: none in effect, the "
+                         "search ends by its count of designs, so the values do not depend "
+                         "on the machine's load)")
     ap.add_argument("--out", help="also write the results (Markdown) to this file")
     args = ap.parse_args()
     with results(args.out, "benchmarks/objectives.py"):
@@ -79,8 +85,14 @@ def main() -> None:
         print("- σ is the largest certified decay rate of the default design (bisection with "
               "verify(decay=σ)), and the value reached by `objective=\"decay\"` with gain "
               "bound 50.")
-        print(f"- Each objective search had {args.objective_budget:g} s (a time budget: on a "
-              "slower or busier machine a search can stop earlier, with a lower value).")
+        if args.objective_budget >= 1e5:
+            print("- The objective searches had no time limit in effect: each ends by its "
+                  "own count of designs (at most 20 doublings and 8 bisection steps), so "
+                  "the values do not depend on the machine's load; the seconds do.")
+        else:
+            print(f"- Each objective search had {args.objective_budget:g} s (a time budget: "
+                  "on a slower or busier machine a search can stop earlier, with a lower "
+                  "value).")
         if args.suite:
             print(f"- The `random-*` rows are the first {args.suite} plant/order pairs of "
                   "`benchmarks/design_suite.py` whose default design is certified.")
